@@ -1,0 +1,106 @@
+//! The `routh` command line.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use routh::cas::{print::rust_symbol, Cas, ExprId, Symbol};
+use routh::syntax::parse_expr;
+
+/// routh: a compiler for geometric mechanics.
+#[derive(Parser)]
+#[command(name = "routh", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the canonical form of an expression.
+    Simplify {
+        /// The expression, e.g. "sin(x)^2 + cos(x)^2".
+        #[arg(allow_hyphen_values = true)]
+        expr: String,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
+    /// Print the partial derivative of an expression, in canonical form.
+    Diff {
+        /// The expression, e.g. "x^2*sin(theta)".
+        #[arg(allow_hyphen_values = true)]
+        expr: String,
+        /// The variable, e.g. `theta` or `x'`.
+        var: String,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
+}
+
+/// How expressions are printed.
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    /// Human-readable text that parses back.
+    Text,
+    /// A LaTeX math fragment.
+    Latex,
+    /// A Rust `f64` expression.
+    Rust,
+}
+
+fn render(cas: &Cas, e: ExprId, format: Format) -> String {
+    match format {
+        Format::Text => cas.to_text(e),
+        Format::Latex => cas.to_latex(e),
+        Format::Rust => cas.to_rust(e, &rust_symbol),
+    }
+}
+
+fn parse_var(s: &str) -> Result<Symbol, String> {
+    let name = s.trim().trim_end_matches('\'');
+    let primes = s.trim().len() - name.len();
+    let valid = name
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if !valid || name == "pi" || primes > 8 {
+        return Err(format!(
+            "`{s}` is not a variable name (write e.g. `x`, `theta` or `x'`)"
+        ));
+    }
+    Ok(Symbol::new(name, primes as u8))
+}
+
+fn run(cli: Cli) -> Result<String, String> {
+    let mut cas = Cas::new();
+    match cli.command {
+        Command::Simplify { expr, format } => {
+            let e = parse_expr(&mut cas, &expr).map_err(|e| e.to_string())?;
+            let s = cas.simplify(e).map_err(|e| format!("error: {e}"))?;
+            Ok(render(&cas, s, format))
+        }
+        Command::Diff { expr, var, format } => {
+            let x = parse_var(&var).map_err(|e| format!("error: {e}"))?;
+            let e = parse_expr(&mut cas, &expr).map_err(|e| e.to_string())?;
+            let d = cas.diff(e, &x);
+            let s = cas.simplify(d).map_err(|e| format!("error: {e}"))?;
+            Ok(render(&cas, s, format))
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(out) => {
+            println!("{out}");
+            ExitCode::SUCCESS
+        }
+        Err(msg) => {
+            eprintln!("{msg}");
+            ExitCode::from(2)
+        }
+    }
+}

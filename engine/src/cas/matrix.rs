@@ -1,0 +1,352 @@
+//! Small dense symbolic matrices.
+//!
+//! Entries are expressions; every operation works on their normal forms and
+//! returns canonical entries.
+//! The exact zero test chooses pivots, so elimination never divides by an
+//! expression that is identically zero; among the non-zero candidates the
+//! smallest is preferred to keep intermediate expressions small.
+
+use super::error::CasError;
+use super::expr::ExprId;
+use super::normal::RatFunc;
+use super::Cas;
+
+/// A dense `rows × cols` matrix of expressions, row-major.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Matrix {
+    rows: usize,
+    cols: usize,
+    data: Vec<ExprId>,
+}
+
+type RfMat = Vec<Vec<RatFunc>>;
+
+impl Matrix {
+    /// A matrix from row-major entries.
+    pub fn new(rows: usize, cols: usize, data: Vec<ExprId>) -> Matrix {
+        assert_eq!(data.len(), rows * cols, "matrix data has the wrong length");
+        Matrix { rows, cols, data }
+    }
+
+    /// A matrix from its rows (all of the same length).
+    pub fn from_rows(rows: Vec<Vec<ExprId>>) -> Matrix {
+        let r = rows.len();
+        let c = rows.first().map_or(0, Vec::len);
+        assert!(rows.iter().all(|row| row.len() == c), "ragged matrix rows");
+        Matrix::new(r, c, rows.into_iter().flatten().collect())
+    }
+
+    /// The zero matrix.
+    pub fn zeros(cas: &mut Cas, rows: usize, cols: usize) -> Matrix {
+        let z = cas.zero();
+        Matrix::new(rows, cols, vec![z; rows * cols])
+    }
+
+    /// The identity matrix.
+    pub fn identity(cas: &mut Cas, n: usize) -> Matrix {
+        let mut m = Matrix::zeros(cas, n, n);
+        let one = cas.one();
+        for i in 0..n {
+            m.set(i, i, one);
+        }
+        m
+    }
+
+    /// The number of rows.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// The number of columns.
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// The entry at `(i, j)`.
+    pub fn get(&self, i: usize, j: usize) -> ExprId {
+        self.data[i * self.cols + j]
+    }
+
+    /// Sets the entry at `(i, j)`.
+    pub fn set(&mut self, i: usize, j: usize, e: ExprId) {
+        self.data[i * self.cols + j] = e;
+    }
+
+    /// The entries, row-major.
+    pub fn entries(&self) -> &[ExprId] {
+        &self.data
+    }
+
+    /// Column `j` as a `rows × 1` matrix.
+    pub fn column(&self, j: usize) -> Matrix {
+        Matrix::new(
+            self.rows,
+            1,
+            (0..self.rows).map(|i| self.get(i, j)).collect(),
+        )
+    }
+
+    /// The transpose.
+    pub fn transpose(&self) -> Matrix {
+        let mut data = Vec::with_capacity(self.data.len());
+        for j in 0..self.cols {
+            for i in 0..self.rows {
+                data.push(self.get(i, j));
+            }
+        }
+        Matrix::new(self.cols, self.rows, data)
+    }
+
+    fn to_rf(&self, cas: &mut Cas) -> Result<RfMat, CasError> {
+        let mut m = Vec::with_capacity(self.rows);
+        for i in 0..self.rows {
+            let mut row = Vec::with_capacity(self.cols);
+            for j in 0..self.cols {
+                row.push((*cas.normal_form(self.get(i, j))?).clone());
+            }
+            m.push(row);
+        }
+        Ok(m)
+    }
+
+    fn from_rf(cas: &mut Cas, m: &RfMat, cols: usize) -> Matrix {
+        let rows = m.len();
+        let data = m.iter().flatten().map(|r| cas.rf_to_expr(r)).collect();
+        Matrix::new(rows, cols, data)
+    }
+
+    /// Every entry in canonical form.
+    pub fn simplify(&self, cas: &mut Cas) -> Result<Matrix, CasError> {
+        let data = self
+            .data
+            .iter()
+            .map(|&e| cas.simplify(e))
+            .collect::<Result<_, _>>()?;
+        Ok(Matrix::new(self.rows, self.cols, data))
+    }
+
+    /// `self + other`.
+    pub fn add(&self, cas: &mut Cas, other: &Matrix) -> Result<Matrix, CasError> {
+        if (self.rows, self.cols) != (other.rows, other.cols) {
+            return Err(CasError::Shape(format!(
+                "cannot add {}×{} and {}×{}",
+                self.rows, self.cols, other.rows, other.cols
+            )));
+        }
+        let data: Vec<ExprId> = self
+            .data
+            .iter()
+            .zip(&other.data)
+            .map(|(&a, &b)| cas.add2(a, b))
+            .collect();
+        Matrix::new(self.rows, self.cols, data).simplify(cas)
+    }
+
+    /// `c * self` for a scalar expression `c`.
+    pub fn scale(&self, cas: &mut Cas, c: ExprId) -> Result<Matrix, CasError> {
+        let data: Vec<ExprId> = self.data.iter().map(|&a| cas.mul2(c, a)).collect();
+        Matrix::new(self.rows, self.cols, data).simplify(cas)
+    }
+
+    /// The product `self * other`.
+    pub fn mul(&self, cas: &mut Cas, other: &Matrix) -> Result<Matrix, CasError> {
+        if self.cols != other.rows {
+            return Err(CasError::Shape(format!(
+                "cannot multiply {}×{} by {}×{}",
+                self.rows, self.cols, other.rows, other.cols
+            )));
+        }
+        let a = self.to_rf(cas)?;
+        let b = other.to_rf(cas)?;
+        let mut out = Vec::with_capacity(self.rows);
+        for row in &a {
+            let mut orow = Vec::with_capacity(other.cols);
+            for j in 0..other.cols {
+                let mut acc = RatFunc::constant(super::Q::from_integer(0.into()));
+                for (k, x) in row.iter().enumerate() {
+                    if x.is_zero() || b[k][j].is_zero() {
+                        continue;
+                    }
+                    let p = cas.rf_mul(x, &b[k][j])?;
+                    acc = cas.rf_add(&acc, &p)?;
+                }
+                orow.push(acc);
+            }
+            out.push(orow);
+        }
+        Ok(Matrix::from_rf(cas, &out, other.cols))
+    }
+
+    /// The determinant, by fraction-free (Bareiss) elimination.
+    pub fn det(&self, cas: &mut Cas) -> Result<ExprId, CasError> {
+        if self.rows != self.cols {
+            return Err(CasError::Shape(format!(
+                "determinant of a non-square {}×{} matrix",
+                self.rows, self.cols
+            )));
+        }
+        let n = self.rows;
+        if n == 0 {
+            return Ok(cas.one());
+        }
+        let mut m = self.to_rf(cas)?;
+        let mut sign = false;
+        let mut prev = RatFunc::constant(super::Q::from_integer(1.into()));
+        for k in 0..n - 1 {
+            let Some(p) = pick_pivot(cas, &m, k, k) else {
+                return Ok(cas.zero());
+            };
+            if p != k {
+                m.swap(p, k);
+                sign = !sign;
+            }
+            for i in k + 1..n {
+                for j in k + 1..n {
+                    let a = cas.rf_mul(&m[i][j], &m[k][k])?;
+                    let b = cas.rf_mul(&m[i][k], &m[k][j])?;
+                    let d = cas.rf_add(&a, &cas.rf_neg(&b))?;
+                    m[i][j] = cas.rf_div(&d, &prev)?;
+                }
+            }
+            prev = m[k][k].clone();
+        }
+        let mut d = m[n - 1][n - 1].clone();
+        if sign {
+            d = cas.rf_neg(&d);
+        }
+        Ok(cas.rf_to_expr(&d))
+    }
+
+    /// Reduced row echelon form, in normal form, with the pivot columns.
+    fn rref(&self, cas: &mut Cas) -> Result<(RfMat, Vec<usize>), CasError> {
+        let mut m = self.to_rf(cas)?;
+        let (rows, cols) = (self.rows, self.cols);
+        let mut pivots = Vec::new();
+        let mut r = 0;
+        for c in 0..cols {
+            if r == rows {
+                break;
+            }
+            let Some(p) = pick_pivot(cas, &m, r, c) else {
+                continue;
+            };
+            m.swap(p, r);
+            let inv = cas.rf_inv(&m[r][c])?;
+            for j in 0..cols {
+                if !m[r][j].is_zero() {
+                    m[r][j] = cas.rf_mul(&m[r][j], &inv)?;
+                }
+            }
+            for i in 0..rows {
+                if i == r || m[i][c].is_zero() {
+                    continue;
+                }
+                let f = m[i][c].clone();
+                for j in 0..cols {
+                    if m[r][j].is_zero() {
+                        continue;
+                    }
+                    let t = cas.rf_mul(&f, &m[r][j])?;
+                    m[i][j] = cas.rf_add(&m[i][j], &cas.rf_neg(&t))?;
+                }
+            }
+            pivots.push(c);
+            r += 1;
+        }
+        Ok((m, pivots))
+    }
+
+    /// The rank.
+    pub fn rank(&self, cas: &mut Cas) -> Result<usize, CasError> {
+        Ok(self.rref(cas)?.1.len())
+    }
+
+    /// A basis of the right nullspace `{v : self v = 0}`, as column vectors.
+    pub fn nullspace(&self, cas: &mut Cas) -> Result<Vec<Matrix>, CasError> {
+        let (m, pivots) = self.rref(cas)?;
+        let mut basis = Vec::new();
+        for f in (0..self.cols).filter(|c| !pivots.contains(c)) {
+            let mut v = vec![RatFunc::constant(super::Q::from_integer(0.into())); self.cols];
+            v[f] = RatFunc::constant(super::Q::from_integer(1.into()));
+            for (r, &pc) in pivots.iter().enumerate() {
+                v[pc] = cas.rf_neg(&m[r][f]);
+            }
+            let rows: RfMat = v.into_iter().map(|x| vec![x]).collect();
+            basis.push(Matrix::from_rf(cas, &rows, 1));
+        }
+        Ok(basis)
+    }
+
+    /// The inverse, by Gauss–Jordan elimination; [`CasError::Singular`] if
+    /// the matrix is not invertible.
+    pub fn inverse(&self, cas: &mut Cas) -> Result<Matrix, CasError> {
+        if self.rows != self.cols {
+            return Err(CasError::Shape(format!(
+                "inverse of a non-square {}×{} matrix",
+                self.rows, self.cols
+            )));
+        }
+        let n = self.rows;
+        let id = Matrix::identity(cas, n);
+        self.solve(cas, &id)
+    }
+
+    /// The solution `X` of `self X = b` for a square invertible `self`.
+    pub fn solve(&self, cas: &mut Cas, b: &Matrix) -> Result<Matrix, CasError> {
+        if self.rows != self.cols || b.rows != self.rows {
+            return Err(CasError::Shape(format!(
+                "cannot solve a {}×{} system for a {}×{} right-hand side",
+                self.rows, self.cols, b.rows, b.cols
+            )));
+        }
+        let n = self.rows;
+        let mut data = Vec::with_capacity(n * (n + b.cols));
+        for i in 0..n {
+            for j in 0..n {
+                data.push(self.get(i, j));
+            }
+            for j in 0..b.cols {
+                data.push(b.get(i, j));
+            }
+        }
+        let aug = Matrix::new(n, n + b.cols, data);
+        let (m, pivots) = aug.rref(cas)?;
+        if pivots.len() < n || pivots[n - 1] != n - 1 {
+            return Err(CasError::Singular);
+        }
+        let out: RfMat = m.into_iter().map(|row| row[n..].to_vec()).collect();
+        Ok(Matrix::from_rf(cas, &out, b.cols))
+    }
+
+    /// `[[a, b], [c, d]]` in human text.
+    pub fn to_text(&self, cas: &Cas) -> String {
+        let rows: Vec<String> = (0..self.rows)
+            .map(|i| {
+                let es: Vec<String> = (0..self.cols)
+                    .map(|j| cas.to_text(self.get(i, j)))
+                    .collect();
+                format!("[{}]", es.join(", "))
+            })
+            .collect();
+        format!("[{}]", rows.join(", "))
+    }
+}
+
+/// The row (from `from` on) with the smallest non-zero entry in column `c`.
+fn pick_pivot(cas: &mut Cas, m: &RfMat, from: usize, c: usize) -> Option<usize> {
+    let mut best: Option<(usize, usize)> = None;
+    for (i, row) in m.iter().enumerate().skip(from) {
+        let x = &row[c];
+        if x.is_zero() {
+            continue;
+        }
+        if !cas.rf_is_exact(x) && cas.rf_numerically_zero(x) {
+            continue;
+        }
+        let size = x.num.len() + x.den.len();
+        if best.is_none_or(|(_, s)| size < s) {
+            best = Some((i, size));
+        }
+    }
+    best.map(|(i, _)| i)
+}

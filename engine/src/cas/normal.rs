@@ -1,0 +1,812 @@
+//! The normal form: rational functions over ℚ in symbols and in the sines and
+//! cosines of angles.
+//!
+//! # Design
+//!
+//! An expression is mapped to a fraction `N / D` of polynomials in
+//! *generators*: symbols, `π`, `cos a` and `sin a` for each angle `a`, and
+//! opaque kernels (`exp`, `log`, `abs`, roots) for anything else.
+//! Trigonometric functions of sums and integer multiples are expanded, so
+//! only `sin`/`cos` of single symbols remain, and `tan`, `sec`, `csc`, `cot`
+//! are rewritten through them.
+//!
+//! The ring ℚ[cos a, sin a]/(sin² a + cos² a − 1) has no unique
+//! factorisation (`(1 − cos a)(1 + cos a) = sin² a`), so cancelling by gcd is
+//! not canonical in it.
+//! We therefore keep every fraction in this form:
+//!
+//! 1. `N` is *reduced*: `sin² a` is replaced by `1 − cos² a`, so every `sin`
+//!    occurs to the power 0 or 1.
+//!    The reduced representative of an element of the ring is unique.
+//! 2. `D` contains no `sin` at all.
+//!    A denominator `p + q sin a` is made free of `sin a` by multiplying
+//!    numerator and denominator by its conjugate `p − q sin a`
+//!    (the field norm), as one rationalises a surd.
+//! 3. `gcd(N, D) = 1` in the ordinary polynomial ring, where factorisation is
+//!    unique, and `D` is primitive with a positive leading coefficient in an
+//!    order of generators fixed by their structure.
+//!
+//! With `D` free of sines, `N/D` can be viewed as a vector over the unique
+//! factorisation domain ℚ[symbols, cosines] with one coordinate per
+//! square-free product of sines; the three conditions then determine `N` and
+//! `D` uniquely, so two expressions that are equal as functions get the same
+//! form, and an expression is zero exactly when `N` is the zero polynomial.
+//!
+//! The zero test is exact for expressions built from rationals, `π`,
+//! symbols, `+ − × ÷`, integer powers and trigonometric functions of integer
+//! combinations of symbols (plus multiples of π/2).
+//! Outside that class (`exp`, `log`, `abs`, fractional powers, angles such as
+//! `θ/2`), the kernels are treated as independent unknowns, which can miss an
+//! identity between them; [`crate::cas::Cas::is_zero`] then falls back to a
+//! randomised numeric test at several points.
+
+use std::rc::Rc;
+
+use num_bigint::BigInt;
+use num_integer::Integer;
+use num_traits::{One, Signed, ToPrimitive, Zero};
+
+use super::error::CasError;
+use super::expr::{ExprId, Func, Node};
+use super::num::Q;
+use super::poly::{gcd, Mono, Poly, Var};
+use super::Cas;
+
+/// What a generator of the polynomial ring stands for.
+#[derive(Clone, Debug)]
+pub(crate) enum GenKind {
+    /// A symbol or π: algebraically independent of everything else.
+    Atom,
+    /// `cos a`; the matching `sin a` is `sin`.
+    Cos,
+    /// `sin a`, with the relation `sin² a = 1 − cos² a`.
+    Sin { cos: Var },
+    /// `radicand^(1/index)`, with the relation `gen^index = radicand`.
+    Root { radicand: Poly, index: u32 },
+    /// A function application treated as an independent unknown.
+    Opaque,
+}
+
+/// A generator: the expression it stands for and its algebraic relations.
+#[derive(Clone, Debug)]
+pub(crate) struct Gen {
+    pub(crate) expr: ExprId,
+    pub(crate) kind: GenKind,
+    /// Whether the generator keeps the zero test exact.
+    pub(crate) exact: bool,
+}
+
+/// A fraction of polynomials in normal form (see the module docs).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RatFunc {
+    /// The reduced numerator.
+    pub num: Poly,
+    /// The sine-free, primitive denominator.
+    pub den: Poly,
+}
+
+impl RatFunc {
+    /// A polynomial as a fraction.
+    pub fn poly(p: Poly) -> RatFunc {
+        RatFunc {
+            num: p,
+            den: Poly::one(),
+        }
+    }
+
+    /// A constant.
+    pub fn constant(q: Q) -> RatFunc {
+        RatFunc::poly(Poly::constant(q))
+    }
+
+    /// Whether this is zero.
+    pub fn is_zero(&self) -> bool {
+        self.num.is_zero()
+    }
+
+    /// The value, if constant.
+    pub fn as_constant(&self) -> Option<Q> {
+        if self.den.is_one() {
+            self.num.as_constant()
+        } else {
+            None
+        }
+    }
+}
+
+impl Cas {
+    // ----- Generators -------------------------------------------------------
+
+    fn gen_for(&mut self, expr: ExprId, kind: GenKind, exact: bool) -> Var {
+        if let Some(&v) = self.gen_index.get(&expr) {
+            return v;
+        }
+        let v = self.gens.len() as Var;
+        self.gens.push(Gen { expr, kind, exact });
+        self.gen_index.insert(expr, v);
+        v
+    }
+
+    /// The `(cos, sin)` generators of an angle.
+    fn trig_gens(&mut self, angle: ExprId) -> (Var, Var) {
+        let exact = matches!(self.arena.node(angle), Node::Sym(_));
+        let ce = self.arena.intern_func(Func::Cos, angle);
+        let se = self.arena.intern_func(Func::Sin, angle);
+        let c = self.gen_for(ce, GenKind::Cos, exact);
+        let s = self.gen_for(se, GenKind::Sin { cos: c }, exact);
+        (c, s)
+    }
+
+    /// Whether every generator of `rf` keeps the zero test exact.
+    pub(crate) fn rf_is_exact(&self, rf: &RatFunc) -> bool {
+        rf.num
+            .vars()
+            .into_iter()
+            .chain(rf.den.vars())
+            .all(|v| self.gens[v as usize].exact)
+    }
+
+    // ----- Reduction and arithmetic in normal form -------------------------
+
+    /// The relation of a generator: `v^power → replacement`.
+    fn rule(&self, v: Var) -> Option<(u32, Poly)> {
+        match &self.gens[v as usize].kind {
+            GenKind::Sin { cos } => {
+                let c2 = Poly::monomial(Mono::var(*cos, 2), Q::one());
+                Some((2, Poly::one().sub(&c2)))
+            }
+            GenKind::Root { radicand, index } => Some((*index, radicand.clone())),
+            _ => None,
+        }
+    }
+
+    /// Rewrites `p` with every relation applied, so that sines occur to the
+    /// first power at most. Returns whether anything changed.
+    fn reduce(&self, p: Poly) -> Result<(Poly, bool), CasError> {
+        let reducible = |m: &Mono| {
+            m.0.iter().any(|&(v, e)| match &self.gens[v as usize].kind {
+                GenKind::Sin { .. } => e >= 2,
+                GenKind::Root { index, .. } => e >= *index,
+                _ => false,
+            })
+        };
+        if !p.terms().iter().any(|(m, _)| reducible(m)) {
+            return Ok((p, false));
+        }
+        let mut keep = Vec::new();
+        let mut acc = Poly::zero();
+        for (m, c) in p.terms() {
+            if !reducible(m) {
+                keep.push((m.clone(), c.clone()));
+                continue;
+            }
+            let mut term = Poly::constant(c.clone());
+            let mut rest = Vec::new();
+            for &(v, e) in &m.0 {
+                match self.rule(v) {
+                    Some((k, rep)) if e >= k => {
+                        let r = rep.pow(e / k, &self.budget)?;
+                        term = term.mul(&r, &self.budget)?;
+                        if e % k > 0 {
+                            rest.push((v, e % k));
+                        }
+                    }
+                    _ => rest.push((v, e)),
+                }
+            }
+            term = term.mul_term(&Mono(rest), &Q::one());
+            acc = acc.add(&term);
+        }
+        let (acc, _) = self.reduce(acc)?;
+        Ok((Poly::from_terms(keep).add(&acc), true))
+    }
+
+    /// Divides out the gcd of numerator and denominator and normalises the
+    /// denominator to be primitive with a positive leading coefficient.
+    fn cancel(&self, num: Poly, den: Poly) -> Result<RatFunc, CasError> {
+        if den.is_zero() {
+            return Err(CasError::DivisionByZero);
+        }
+        if num.is_zero() {
+            return Ok(RatFunc::constant(Q::zero()));
+        }
+        let (mut num, mut den) = (num, den);
+        if den.as_constant().is_none() {
+            let g = gcd(&num, &den, &self.budget)?;
+            if g.as_constant().is_none() {
+                num = num.div_exact(&g, &self.budget)?.expect("gcd divides");
+                den = den.div_exact(&g, &self.budget)?.expect("gcd divides");
+            }
+        }
+        let mut c = den.rational_content();
+        if den.lead().expect("non-zero").1.is_negative() {
+            c = -c;
+        }
+        let inv = c.recip();
+        Ok(RatFunc {
+            num: num.scale(&inv),
+            den: den.scale(&inv),
+        })
+    }
+
+    /// Makes a denominator free of generators with quadratic relations by
+    /// multiplying with conjugates.
+    fn rationalise(&self, mut num: Poly, mut den: Poly) -> Result<RatFunc, CasError> {
+        loop {
+            let quad = den.vars().into_iter().rev().find(|&v| {
+                matches!(
+                    self.gens[v as usize].kind,
+                    GenKind::Sin { .. } | GenKind::Root { index: 2, .. }
+                )
+            });
+            let Some(v) = quad else { break };
+            // den = p + q v  →  conjugate p − q v.
+            let coeffs = den.coeffs_in(v);
+            let p = coeffs[0].clone();
+            let q = coeffs.get(1).cloned().unwrap_or_default();
+            let conj = Poly::from_coeffs(v, &[p, q.neg()]);
+            den = self.reduce(den.mul(&conj, &self.budget)?)?.0;
+            num = self.reduce(num.mul(&conj, &self.budget)?)?.0;
+        }
+        self.cancel(num, den)
+    }
+
+    /// `a + b` in normal form.
+    pub fn rf_add(&self, a: &RatFunc, b: &RatFunc) -> Result<RatFunc, CasError> {
+        if a.is_zero() {
+            return Ok(b.clone());
+        }
+        if b.is_zero() {
+            return Ok(a.clone());
+        }
+        if a.den == b.den {
+            let num = a.num.add(&b.num);
+            if a.den.is_one() {
+                return Ok(RatFunc::poly(num));
+            }
+            return self.cancel(num, a.den.clone());
+        }
+        let bud = &self.budget;
+        let g = gcd(&a.den, &b.den, bud)?;
+        let (ad, bd) = if g.is_one() {
+            (a.den.clone(), b.den.clone())
+        } else {
+            (
+                a.den.div_exact(&g, bud)?.expect("gcd divides"),
+                b.den.div_exact(&g, bud)?.expect("gcd divides"),
+            )
+        };
+        let num = a.num.mul(&bd, bud)?.add(&b.num.mul(&ad, bud)?);
+        let den = a.den.mul(&bd, bud)?;
+        self.cancel(num, den)
+    }
+
+    /// `-a`.
+    pub fn rf_neg(&self, a: &RatFunc) -> RatFunc {
+        RatFunc {
+            num: a.num.neg(),
+            den: a.den.clone(),
+        }
+    }
+
+    /// `a * b` in normal form.
+    pub fn rf_mul(&self, a: &RatFunc, b: &RatFunc) -> Result<RatFunc, CasError> {
+        if a.is_zero() || b.is_zero() {
+            return Ok(RatFunc::constant(Q::zero()));
+        }
+        let bud = &self.budget;
+        if let Some(c) = a.as_constant() {
+            return Ok(RatFunc {
+                num: b.num.scale(&c),
+                den: b.den.clone(),
+            });
+        }
+        if let Some(c) = b.as_constant() {
+            return Ok(RatFunc {
+                num: a.num.scale(&c),
+                den: a.den.clone(),
+            });
+        }
+        // Cross-cancel before multiplying to keep the factors small.
+        let (an, bd) = cross_cancel(&a.num, &b.den, bud)?;
+        let (bn, ad) = cross_cancel(&b.num, &a.den, bud)?;
+        let (num, changed) = self.reduce(an.mul(&bn, bud)?)?;
+        let den = ad.mul(&bd, bud)?;
+        if changed {
+            self.cancel(num, den)
+        } else {
+            // Already coprime; only the unit normalisation is needed.
+            self.cancel_unit(num, den)
+        }
+    }
+
+    fn cancel_unit(&self, num: Poly, den: Poly) -> Result<RatFunc, CasError> {
+        if num.is_zero() {
+            return Ok(RatFunc::constant(Q::zero()));
+        }
+        let mut c = den.rational_content();
+        if den.lead().ok_or(CasError::DivisionByZero)?.1.is_negative() {
+            c = -c;
+        }
+        let inv = c.recip();
+        Ok(RatFunc {
+            num: num.scale(&inv),
+            den: den.scale(&inv),
+        })
+    }
+
+    /// `1 / a` in normal form.
+    pub fn rf_inv(&self, a: &RatFunc) -> Result<RatFunc, CasError> {
+        if a.is_zero() {
+            return Err(CasError::DivisionByZero);
+        }
+        self.rationalise(a.den.clone(), a.num.clone())
+    }
+
+    /// `a / b` in normal form.
+    pub fn rf_div(&self, a: &RatFunc, b: &RatFunc) -> Result<RatFunc, CasError> {
+        let ib = self.rf_inv(b)?;
+        self.rf_mul(a, &ib)
+    }
+
+    /// `a ^ n` for an integer `n`.
+    pub fn rf_pow(&self, a: &RatFunc, n: i64) -> Result<RatFunc, CasError> {
+        if n == 0 {
+            return Ok(RatFunc::constant(Q::one()));
+        }
+        let base = if n < 0 { self.rf_inv(a)? } else { a.clone() };
+        let k = u32::try_from(n.unsigned_abs())
+            .ok()
+            .filter(|&k| k <= self.budget.max_degree)
+            .ok_or_else(|| CasError::TooLarge(format!("a power with exponent {n}")))?;
+        let (num, changed) = self.reduce(base.num.pow(k, &self.budget)?)?;
+        let den = base.den.pow(k, &self.budget)?;
+        if changed {
+            self.cancel(num, den)
+        } else {
+            self.cancel_unit(num, den)
+        }
+    }
+
+    // ----- From expressions --------------------------------------------------
+
+    /// The normal form of an expression.
+    pub fn normal_form(&mut self, e: ExprId) -> Result<Rc<RatFunc>, CasError> {
+        if let Some(rf) = self.rf_cache.get(&e) {
+            return Ok(rf.clone());
+        }
+        let rf = Rc::new(self.compute_normal_form(e)?);
+        self.rf_cache.insert(e, rf.clone());
+        Ok(rf)
+    }
+
+    fn compute_normal_form(&mut self, e: ExprId) -> Result<RatFunc, CasError> {
+        let node = self.arena.node(e).clone();
+        Ok(match node {
+            Node::Num(q) => RatFunc::constant(q),
+            Node::Pi | Node::Sym(_) => {
+                let v = self.gen_for(e, GenKind::Atom, true);
+                RatFunc::poly(Poly::var(v))
+            }
+            Node::Add(xs) => {
+                let mut acc = RatFunc::constant(Q::zero());
+                for x in xs.iter() {
+                    let r = self.normal_form(*x)?;
+                    acc = self.rf_add(&acc, &r)?;
+                }
+                acc
+            }
+            Node::Mul(xs) => {
+                let mut acc = RatFunc::constant(Q::one());
+                for x in xs.iter() {
+                    let r = self.normal_form(*x)?;
+                    acc = self.rf_mul(&acc, &r)?;
+                }
+                acc
+            }
+            Node::Pow(b, x) => self.pow_normal_form(e, b, x)?,
+            Node::Func(f, a) => self.func_normal_form(e, f, a)?,
+        })
+    }
+
+    fn pow_normal_form(&mut self, e: ExprId, b: ExprId, x: ExprId) -> Result<RatFunc, CasError> {
+        let Some(q) = self.arena.as_num(x).cloned() else {
+            // A symbolic exponent: an opaque kernel of the simplified parts.
+            let sb = self.simplify(b)?;
+            let sx = self.simplify(x)?;
+            let k = self.arena.intern_pow(sb, sx);
+            let v = self.gen_for(k, GenKind::Opaque, false);
+            let _ = e;
+            return Ok(RatFunc::poly(Poly::var(v)));
+        };
+        let rb = self.normal_form(b)?;
+        if q.is_integer() {
+            let n = q
+                .to_integer()
+                .to_i64()
+                .ok_or_else(|| CasError::TooLarge(format!("a power with exponent {q}")))?;
+            return self.rf_pow(&rb, n);
+        }
+        // b^(p/r) = G^p with G = (N D^(r-1))^(1/r) / D.
+        let r = q
+            .denom()
+            .to_u32()
+            .filter(|&r| r <= self.budget.max_degree)
+            .ok_or_else(|| CasError::TooLarge(format!("a root of index {}", q.denom())))?;
+        let p = q
+            .numer()
+            .to_i64()
+            .ok_or_else(|| CasError::TooLarge(format!("a power with exponent {q}")))?;
+        if rb.is_zero() {
+            return if p > 0 {
+                Ok(RatFunc::constant(Q::zero()))
+            } else {
+                Err(CasError::DivisionByZero)
+            };
+        }
+        let radicand = if rb.den.is_one() {
+            rb.num.clone()
+        } else {
+            rb.num
+                .mul(&rb.den.pow(r - 1, &self.budget)?, &self.budget)?
+        };
+        let rad_expr = self.poly_to_expr(&radicand);
+        let inv_r = self.arena.rational(1, r as i64);
+        let kernel = self.arena.intern_pow(rad_expr, inv_r);
+        let v = self.gen_for(kernel, GenKind::Root { radicand, index: r }, false);
+        let g = RatFunc::poly(Poly::var(v));
+        let g = if rb.den.is_one() {
+            g
+        } else {
+            self.rf_div(&g, &RatFunc::poly(rb.den.clone()))?
+        };
+        self.rf_pow(&g, p)
+    }
+
+    fn func_normal_form(&mut self, e: ExprId, f: Func, a: ExprId) -> Result<RatFunc, CasError> {
+        match f {
+            Func::Sin | Func::Cos | Func::Tan | Func::Sec | Func::Csc | Func::Cot => {
+                let (c, s) = self.trig_of(a)?;
+                Ok(match f {
+                    Func::Sin => s,
+                    Func::Cos => c,
+                    Func::Tan => self.rf_div(&s, &c)?,
+                    Func::Sec => self.rf_inv(&c)?,
+                    Func::Csc => self.rf_inv(&s)?,
+                    _ => self.rf_div(&c, &s)?,
+                })
+            }
+            Func::Exp => self.exp_normal_form(a),
+            Func::Log | Func::Abs => {
+                let sa = self.simplify(a)?;
+                if f == Func::Abs {
+                    if let Some(q) = self.arena.as_num(sa) {
+                        return Ok(RatFunc::constant(q.abs()));
+                    }
+                }
+                if f == Func::Log {
+                    if let Some(q) = self.arena.as_num(sa) {
+                        if q.is_one() {
+                            return Ok(RatFunc::constant(Q::zero()));
+                        }
+                    }
+                }
+                let k = self.arena.intern_func(f, sa);
+                let _ = e;
+                let v = self.gen_for(k, GenKind::Opaque, false);
+                Ok(RatFunc::poly(Poly::var(v)))
+            }
+        }
+    }
+
+    /// `(cos a, sin a)` in normal form, with sums and integer multiples expanded.
+    fn trig_of(&mut self, a: ExprId) -> Result<(RatFunc, RatFunc), CasError> {
+        let ra = self.normal_form(a)?;
+        let mut exact: Vec<(Var, BigInt)> = Vec::new();
+        let mut quarter_turns = BigInt::zero();
+        let mut rest_terms: Vec<(Mono, Q)> = Vec::new();
+        if ra.den.is_one() {
+            for (m, q) in ra.num.terms() {
+                let single = match m.0.as_slice() {
+                    [(v, 1)] => Some(*v),
+                    _ => None,
+                };
+                let atom = single.filter(|&v| matches!(self.gens[v as usize].kind, GenKind::Atom));
+                match atom {
+                    Some(v) if matches!(self.arena.node(self.gens[v as usize].expr), Node::Pi) => {
+                        let twice = q * Q::from_integer(2.into());
+                        let m4 = twice.floor();
+                        quarter_turns += m4.to_integer();
+                        let frac = q - m4 / Q::from_integer(2.into());
+                        if !frac.is_zero() {
+                            rest_terms.push((m.clone(), frac));
+                        }
+                    }
+                    Some(v) => {
+                        let k = q.floor();
+                        if !k.is_zero() {
+                            exact.push((v, k.to_integer()));
+                        }
+                        let frac = q - k;
+                        if !frac.is_zero() {
+                            rest_terms.push((m.clone(), frac));
+                        }
+                    }
+                    None => rest_terms.push((m.clone(), q.clone())),
+                }
+            }
+        } else {
+            rest_terms.extend(ra.num.terms().iter().cloned());
+        }
+        let one = RatFunc::constant(Q::one());
+        let zero = RatFunc::constant(Q::zero());
+        let (mut c, mut s) = (one, zero);
+        for (v, k) in exact {
+            let angle = self.gens[v as usize].expr;
+            let (cv, sv) = self.trig_gens(angle);
+            let (ck, sk) = self.multiple_angle(cv, sv, &k)?;
+            (c, s) = self.rotate(&c, &s, &ck, &sk)?;
+        }
+        if !rest_terms.is_empty() {
+            let rest = RatFunc {
+                num: Poly::from_terms(rest_terms),
+                den: ra.den.clone(),
+            };
+            let angle = self.rf_to_expr(&rest);
+            let (cv, sv) = self.trig_gens(angle);
+            let ck = RatFunc::poly(Poly::var(cv));
+            let sk = RatFunc::poly(Poly::var(sv));
+            (c, s) = self.rotate(&c, &s, &ck, &sk)?;
+        }
+        let turns = quarter_turns
+            .mod_floor(&BigInt::from(4))
+            .to_u8()
+            .unwrap_or(0);
+        Ok(match turns {
+            0 => (c, s),
+            1 => (self.rf_neg(&s), c),
+            2 => (self.rf_neg(&c), self.rf_neg(&s)),
+            _ => (s, self.rf_neg(&c)),
+        })
+    }
+
+    /// The angle sum: `(cos(x+y), sin(x+y))` from the parts.
+    fn rotate(
+        &self,
+        c1: &RatFunc,
+        s1: &RatFunc,
+        c2: &RatFunc,
+        s2: &RatFunc,
+    ) -> Result<(RatFunc, RatFunc), CasError> {
+        let cc = self.rf_mul(c1, c2)?;
+        let ss = self.rf_mul(s1, s2)?;
+        let sc = self.rf_mul(s1, c2)?;
+        let cs = self.rf_mul(c1, s2)?;
+        Ok((self.rf_add(&cc, &self.rf_neg(&ss))?, self.rf_add(&sc, &cs)?))
+    }
+
+    /// `(cos kθ, sin kθ)` from the generators of θ, by binary powering.
+    fn multiple_angle(&self, cv: Var, sv: Var, k: &BigInt) -> Result<(RatFunc, RatFunc), CasError> {
+        let n = k
+            .abs()
+            .to_u32()
+            .filter(|&n| n <= self.budget.max_degree)
+            .ok_or_else(|| CasError::TooLarge(format!("a multiple angle {k}·θ")))?;
+        let mut rc = RatFunc::constant(Q::one());
+        let mut rs = RatFunc::constant(Q::zero());
+        let mut bc = RatFunc::poly(Poly::var(cv));
+        let mut bs = RatFunc::poly(Poly::var(sv));
+        let mut m = n;
+        while m > 0 {
+            if m & 1 == 1 {
+                (rc, rs) = self.rotate(&rc, &rs, &bc, &bs)?;
+            }
+            m >>= 1;
+            if m > 0 {
+                (bc, bs) = self.rotate(&bc, &bs, &bc, &bs)?;
+            }
+        }
+        if k.is_negative() {
+            rs = self.rf_neg(&rs);
+        }
+        Ok((rc, rs))
+    }
+
+    /// `exp(a)`: `exp` of a sum with integer coefficients becomes a product
+    /// of powers of `exp` of monomials.
+    fn exp_normal_form(&mut self, a: ExprId) -> Result<RatFunc, CasError> {
+        let ra = self.normal_form(a)?;
+        let mut acc = RatFunc::constant(Q::one());
+        let mut rest_terms: Vec<(Mono, Q)> = Vec::new();
+        if ra.den.is_one() {
+            for (m, q) in ra.num.terms() {
+                if m.is_one() || !q.is_integer() {
+                    rest_terms.push((m.clone(), q.clone()));
+                    continue;
+                }
+                let exact =
+                    m.0.iter()
+                        .all(|&(v, _)| matches!(self.gens[v as usize].kind, GenKind::Atom));
+                let me = self.mono_to_expr(m);
+                let k = self.arena.intern_func(Func::Exp, me);
+                let v = self.gen_for(k, GenKind::Opaque, exact);
+                let n = q.to_integer().to_i64().ok_or_else(|| {
+                    CasError::TooLarge(format!("a power of exp with exponent {q}"))
+                })?;
+                let p = self.rf_pow(&RatFunc::poly(Poly::var(v)), n)?;
+                acc = self.rf_mul(&acc, &p)?;
+            }
+        } else {
+            rest_terms.extend(ra.num.terms().iter().cloned());
+        }
+        if !rest_terms.is_empty() {
+            let rest = RatFunc {
+                num: Poly::from_terms(rest_terms),
+                den: ra.den.clone(),
+            };
+            let re = self.rf_to_expr(&rest);
+            if let Some(q) = self.arena.as_num(re) {
+                if q.is_zero() {
+                    return Ok(acc);
+                }
+            }
+            let k = self.arena.intern_func(Func::Exp, re);
+            let v = self.gen_for(k, GenKind::Opaque, false);
+            acc = self.rf_mul(&acc, &RatFunc::poly(Poly::var(v)))?;
+        }
+        Ok(acc)
+    }
+
+    // ----- Back to expressions -----------------------------------------------
+
+    /// The canonical expression of a fraction in normal form.
+    pub fn rf_to_expr(&mut self, rf: &RatFunc) -> ExprId {
+        let (mut num, mut den) = (rf.num.clone(), rf.den.clone());
+        // Present factors 1 - cos² a of the denominator as sin² a, and cancel
+        // a sine of the numerator against them: cot a prints as cos a/sin a.
+        let mut sine_powers: Vec<(Var, u32)> = Vec::new();
+        for (sv, cv) in self.sine_pairs(&den) {
+            let s2 = Poly::one().sub(&Poly::monomial(Mono::var(cv, 2), Q::one()));
+            let mut k = 0u32;
+            while let Ok(Some(q)) = den.div_exact(&s2, &self.budget) {
+                den = q;
+                k += 1;
+            }
+            if k == 0 {
+                continue;
+            }
+            let mut power = 2 * k;
+            if num.monomial_content().degree(sv) >= 1 {
+                let s = Poly::var(sv);
+                num = num
+                    .div_exact(&s, &self.budget)
+                    .ok()
+                    .flatten()
+                    .expect("sine divides");
+                power -= 1;
+            }
+            sine_powers.push((sv, power));
+        }
+        // The unit normalisation of the denominator, independent of how
+        // generators happen to be numbered.
+        if self.prefer_negated(&den, true) {
+            num = num.neg();
+            den = den.neg();
+        }
+        let n = self.factored_expr(&num);
+        if den.is_one() && sine_powers.is_empty() {
+            return n;
+        }
+        let mut d = self.factored_expr(&den);
+        for (sv, power) in sine_powers {
+            let se = self.gens[sv as usize].expr;
+            let sp = self.arena.powi(se, power as i64);
+            d = self.arena.mul2(d, sp);
+        }
+        self.arena.div(n, d)
+    }
+
+    /// The `(sin, cos)` generator pairs whose cosine occurs squared in `p`.
+    fn sine_pairs(&self, p: &Poly) -> Vec<(Var, Var)> {
+        let mut pairs = Vec::new();
+        for (i, g) in self.gens.iter().enumerate() {
+            if let GenKind::Sin { cos } = g.kind {
+                if p.degree(cos) >= 2 {
+                    pairs.push((i as Var, cos));
+                }
+            }
+        }
+        pairs
+    }
+
+    /// Whether `-p` reads better than `p`.
+    ///
+    /// Without `break_ties` (numerators, whose sign is not a choice): only
+    /// when every coefficient is negative.
+    /// With it (denominators, whose sign is chosen here): fewer negative
+    /// coefficients; on a tie, a positive constant term, else a positive
+    /// leading term with alphabetically earlier generators most significant.
+    fn prefer_negated(&self, p: &Poly, break_ties: bool) -> bool {
+        let neg = p.terms().iter().filter(|(_, c)| c.is_negative()).count();
+        let pos = p.len() - neg;
+        if !break_ties {
+            return pos == 0;
+        }
+        if neg != pos {
+            return neg > pos;
+        }
+        if let Some((_, c)) = p.terms().iter().find(|(m, _)| m.is_one()) {
+            return c.is_negative();
+        }
+        let mut vars = p.vars();
+        vars.sort_by(|&a, &b| {
+            self.arena
+                .cmp(self.gens[a as usize].expr, self.gens[b as usize].expr)
+        });
+        let key = |m: &Mono| -> Vec<u32> { vars.iter().map(|&v| m.degree(v)).collect() };
+        p.terms()
+            .iter()
+            .max_by(|x, y| key(&x.0).cmp(&key(&y.0)))
+            .is_some_and(|(_, c)| c.is_negative())
+    }
+
+    /// A polynomial as `coefficient · monomial · (primitive rest)`.
+    fn factored_expr(&mut self, p: &Poly) -> ExprId {
+        if p.is_zero() {
+            return self.arena.zero();
+        }
+        let mut c = p.rational_content();
+        let mc = p.monomial_content();
+        let mut rest = p
+            .div_exact(&Poly::monomial(mc.clone(), c.clone()), &self.budget)
+            .ok()
+            .flatten()
+            .expect("content divides");
+        if rest.len() == 1 || self.prefer_negated(&rest, false) {
+            // A single term carries its sign in the coefficient.
+            if rest.len() > 1 || rest.terms()[0].1.is_negative() {
+                c = -c;
+                rest = rest.neg();
+            }
+        }
+        let ce = self.arena.num(c);
+        let me = self.mono_to_expr(&mc);
+        let re = self.poly_to_expr(&rest);
+        self.arena.mul(&[ce, me, re])
+    }
+
+    /// A polynomial as a canonical sum of terms.
+    pub(crate) fn poly_to_expr(&mut self, p: &Poly) -> ExprId {
+        let mut terms = Vec::with_capacity(p.len());
+        for (m, c) in p.terms() {
+            let ce = self.arena.num(c.clone());
+            let me = self.mono_to_expr(m);
+            terms.push(self.arena.mul(&[ce, me]));
+        }
+        self.arena.add(&terms)
+    }
+
+    fn mono_to_expr(&mut self, m: &Mono) -> ExprId {
+        let mut fs = Vec::with_capacity(m.0.len());
+        for &(v, e) in &m.0 {
+            let g = self.gens[v as usize].expr;
+            fs.push(self.arena.powi(g, e as i64));
+        }
+        self.arena.mul(&fs)
+    }
+}
+
+/// Removes the gcd of `a` and `b` from both.
+fn cross_cancel(a: &Poly, b: &Poly, bud: &super::poly::Budget) -> Result<(Poly, Poly), CasError> {
+    if b.as_constant().is_some() || a.as_constant().is_some() {
+        return Ok((a.clone(), b.clone()));
+    }
+    let g = gcd(a, b, bud)?;
+    if g.as_constant().is_some() {
+        return Ok((a.clone(), b.clone()));
+    }
+    Ok((
+        a.div_exact(&g, bud)?.expect("gcd divides"),
+        b.div_exact(&g, bud)?.expect("gcd divides"),
+    ))
+}
