@@ -1,1 +1,7 @@
+//! routh's cross-crate integration and snapshot tests: one binary, one
+//! module per concern, each funnelling through a `check` helper.
 
+mod ast;
+mod canonical;
+mod cas_props;
+mod parser_fuzz;

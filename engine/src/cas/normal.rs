@@ -173,11 +173,13 @@ impl Cas {
         if !p.terms().iter().any(|(m, _)| reducible(m)) {
             return Ok((p, false));
         }
-        let mut keep = Vec::new();
-        let mut acc = Poly::zero();
+        // Collect every expanded term and combine once at the end: adding
+        // term by term would be quadratic.
+        let mut all: Vec<(Mono, Q)> = Vec::with_capacity(p.len());
+        let mut again = false;
         for (m, c) in p.terms() {
             if !reducible(m) {
-                keep.push((m.clone(), c.clone()));
+                all.push((m.clone(), c.clone()));
                 continue;
             }
             let mut term = Poly::constant(c.clone());
@@ -195,10 +197,15 @@ impl Cas {
                 }
             }
             term = term.mul_term(&Mono(rest), &Q::one());
-            acc = acc.add(&term);
+            again |= term.terms().iter().any(|(m, _)| reducible(m));
+            all.extend(term.terms().iter().cloned());
         }
-        let (acc, _) = self.reduce(acc)?;
-        Ok((Poly::from_terms(keep).add(&acc), true))
+        let out = Poly::from_terms(all);
+        if again {
+            let (out, _) = self.reduce(out)?;
+            return Ok((out, true));
+        }
+        Ok((out, true))
     }
 
     /// Divides out the gcd of numerator and denominator and normalises the
@@ -389,12 +396,19 @@ impl Cas {
                 RatFunc::poly(Poly::var(v))
             }
             Node::Add(xs) => {
+                // Polynomial terms are summed in one pass; fractions pairwise.
+                let mut poly_terms: Vec<(Mono, Q)> = Vec::new();
                 let mut acc = RatFunc::constant(Q::zero());
                 for x in xs.iter() {
                     let r = self.normal_form(*x)?;
-                    acc = self.rf_add(&acc, &r)?;
+                    if r.den.is_one() {
+                        poly_terms.extend(r.num.terms().iter().cloned());
+                    } else {
+                        acc = self.rf_add(&acc, &r)?;
+                    }
                 }
-                acc
+                let p = RatFunc::poly(Poly::from_terms(poly_terms));
+                self.rf_add(&acc, &p)?
             }
             Node::Mul(xs) => {
                 let mut acc = RatFunc::constant(Q::one());

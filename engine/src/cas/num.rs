@@ -97,3 +97,30 @@ pub fn content<'a>(qs: impl IntoIterator<Item = &'a Q>) -> Q {
 pub fn to_f64(q: &Q) -> f64 {
     q.to_f64().unwrap_or(f64::NAN)
 }
+
+/// `a * b`, with a fast path for integers (no gcd needed).
+pub fn mul_q(a: &Q, b: &Q) -> Q {
+    if a.denom().is_one() && b.denom().is_one() {
+        Q::from_integer(a.numer() * b.numer())
+    } else {
+        a * b
+    }
+}
+
+/// `a + b`, with a fast path for integers.
+pub fn add_q(a: &Q, b: &Q) -> Q {
+    if a.denom().is_one() && b.denom().is_one() {
+        Q::from_integer(a.numer() + b.numer())
+    } else {
+        a + b
+    }
+}
+
+/// `a += b`, with a fast path for integers.
+pub fn add_assign_q(a: &mut Q, b: &Q) {
+    if a.denom().is_one() && b.denom().is_one() {
+        *a = Q::from_integer(a.numer() + b.numer());
+    } else {
+        *a += b;
+    }
+}

@@ -24,9 +24,9 @@ pub type Var = u32;
 /// Limits that keep expansions from exhausting memory.
 #[derive(Clone, Copy, Debug)]
 pub struct Budget {
-    /// Most terms a single polynomial may hold. Default: 200 000.
+    /// Most terms a single polynomial may hold. Default: 100 000.
     pub max_terms: usize,
-    /// Most term-by-term products a single multiplication may form. Default: 20 000 000.
+    /// Most term-by-term products a single multiplication may form. Default: 4 000 000.
     pub max_products: usize,
     /// Highest degree in any variable. Default: 10 000.
     pub max_degree: u32,
@@ -35,8 +35,8 @@ pub struct Budget {
 impl Default for Budget {
     fn default() -> Budget {
         Budget {
-            max_terms: 200_000,
-            max_products: 20_000_000,
+            max_terms: 100_000,
+            max_products: 4_000_000,
             max_degree: 10_000,
         }
     }
@@ -332,7 +332,11 @@ impl Poly {
             return Poly::zero();
         }
         Poly {
-            terms: self.terms.iter().map(|(m, d)| (m.clone(), d * c)).collect(),
+            terms: self
+                .terms
+                .iter()
+                .map(|(m, d)| (m.clone(), num::mul_q(d, c)))
+                .collect(),
         }
     }
 
@@ -368,11 +372,11 @@ impl Poly {
                     i += 1;
                 }
                 Ordering::Less => {
-                    out.push((b[j].0.clone(), &b[j].1 * k));
+                    out.push((b[j].0.clone(), num::mul_q(&b[j].1, k)));
                     j += 1;
                 }
                 Ordering::Equal => {
-                    let c = &a[i].1 + &b[j].1 * k;
+                    let c = num::add_q(&a[i].1, &num::mul_q(&b[j].1, k));
                     if !c.is_zero() {
                         out.push((a[i].0.clone(), c));
                     }
@@ -382,7 +386,7 @@ impl Poly {
             }
         }
         out.extend_from_slice(&a[i..]);
-        out.extend(b[j..].iter().map(|(m, c)| (m.clone(), c * k)));
+        out.extend(b[j..].iter().map(|(m, c)| (m.clone(), num::mul_q(c, k))));
         Poly { terms: out }
     }
 
@@ -414,13 +418,7 @@ impl Poly {
             let (m, c) = &self.terms[0];
             return Ok(other.mul_term(m, c));
         }
-        let mut terms = Vec::with_capacity(products);
-        for (m, c) in &self.terms {
-            for (n, d) in &other.terms {
-                terms.push((m.mul(n), c * d));
-            }
-        }
-        let p = Poly::from_terms(terms);
+        let p = heap_mul(self, other);
         if p.len() > budget.max_terms {
             return Err(CasError::TooLarge(format!(
                 "a polynomial with {} terms",
@@ -460,8 +458,10 @@ impl Poly {
                 self.len()
             )));
         }
+        // The bound over-counts when terms collide, so allow some slack; the
+        // multiplications themselves stay checked.
         let bound = expansion_bound(self, n);
-        if bound > budget.max_terms as f64 {
+        if bound > 10.0 * budget.max_terms as f64 {
             return Err(CasError::TooLarge(format!(
                 "the expansion of a {}-term polynomial to the power {n} (up to {bound:.0} terms)",
                 self.len()
@@ -538,17 +538,35 @@ impl Poly {
             }
             return Ok(Some(Poly { terms }));
         }
+        // Long division with the remainder in an ordered map, so each step
+        // touches only the terms of the divisor.
         let (dm, dc) = &d.terms[0];
         let inv = dc.recip();
-        let mut rem = self.clone();
+        let mut rem: std::collections::BTreeMap<Mono, Q> = self.terms.iter().cloned().collect();
         let mut quot: Vec<(Mono, Q)> = Vec::new();
         let mut steps = 0usize;
-        while let Some((rm, rc)) = rem.terms.first() {
+        while let Some((rm, rc)) = rem.pop_last() {
             let Some(qm) = rm.div(dm) else {
                 return Ok(None);
             };
-            let qc = rc * &inv;
-            rem = rem.add_scaled(&d.mul_term(&qm, &qc), &-Q::one());
+            let qc = num::mul_q(&rc, &inv);
+            for (m, c) in &d.terms[1..] {
+                let key = m.mul(&qm);
+                let t = num::mul_q(c, &qc);
+                match rem.entry(key) {
+                    std::collections::btree_map::Entry::Occupied(mut e) => {
+                        let v = num::add_q(e.get(), &-t);
+                        if v.is_zero() {
+                            e.remove();
+                        } else {
+                            *e.get_mut() = v;
+                        }
+                    }
+                    std::collections::btree_map::Entry::Vacant(e) => {
+                        e.insert(-t);
+                    }
+                }
+            }
             quot.push((qm, qc));
             steps += 1;
             if steps.saturating_mul(d.len()) > budget.max_products {
@@ -634,6 +652,46 @@ fn expansion_bound(p: &Poly, n: u32) -> f64 {
     multinomial.min(dense)
 }
 
+/// The product of two polynomials by a k-way merge over a heap (Johnson;
+/// Monagan and Pearce): multiplying by a monomial preserves the order, so the
+/// rows `a_i · b` are sorted and the product streams out in order, in memory
+/// proportional to the result.
+fn heap_mul(a: &Poly, b: &Poly) -> Poly {
+    use std::collections::BinaryHeap;
+    let (a, b) = if a.len() <= b.len() { (a, b) } else { (b, a) };
+    let mut heap: BinaryHeap<(Mono, std::cmp::Reverse<usize>, usize)> =
+        BinaryHeap::with_capacity(a.len());
+    for (i, (m, _)) in a.terms.iter().enumerate() {
+        heap.push((m.mul(&b.terms[0].0), std::cmp::Reverse(i), 0));
+    }
+    let mut out: Vec<(Mono, Q)> = Vec::new();
+    while let Some((m, std::cmp::Reverse(i), j)) = heap.pop() {
+        let c = num::mul_q(&a.terms[i].1, &b.terms[j].1);
+        match out.last_mut() {
+            Some((lm, lc)) if *lm == m => {
+                num::add_assign_q(lc, &c);
+            }
+            _ => {
+                if out.last().is_some_and(|(_, lc)| lc.is_zero()) {
+                    out.pop();
+                }
+                out.push((m, c));
+            }
+        }
+        if j + 1 < b.terms.len() {
+            heap.push((
+                a.terms[i].0.mul(&b.terms[j + 1].0),
+                std::cmp::Reverse(i),
+                j + 1,
+            ));
+        }
+    }
+    if out.last().is_some_and(|(_, lc)| lc.is_zero()) {
+        out.pop();
+    }
+    Poly { terms: out }
+}
+
 fn check_degrees(a: &Poly, b: &Poly, budget: &Budget) -> Result<(), CasError> {
     let da = a
         .terms
@@ -673,18 +731,39 @@ pub fn gcd(a: &Poly, b: &Poly, budget: &Budget) -> Result<Poly, CasError> {
     if a == b {
         return Ok(a.primitive());
     }
-    // Cheap exact-division shortcut: a common case in cancellation.
-    let (small, large) = if a.len() <= b.len() { (a, b) } else { (b, a) };
-    if small
-        .vars()
-        .iter()
-        .all(|&v| small.degree(v) <= large.degree(v))
-    {
-        if large.div_exact(small, budget)?.is_some() {
+    // Degree bounds of the gcd in every variable, from images modulo a prime.
+    let bounds = modular_degree_bounds(a, b);
+    let mut v = a.main_var().max(b.main_var()).expect("non-constant");
+    if let Some(bounds) = &bounds {
+        if bounds.iter().all(|&(_, d)| d == 0) {
+            return Ok(Poly::one());
+        }
+        // The gcd is free of a variable whose bound is 0: it divides the
+        // coefficients in that variable.
+        if let Some(&(w, _)) = bounds
+            .iter()
+            .filter(|&&(_, d)| d == 0)
+            .max_by_key(|&&(w, _)| (a.degree(w).max(b.degree(w)), w))
+        {
+            let ca = content_in(a, w, budget)?;
+            let cb = content_in(b, w, budget)?;
+            return gcd(&ca, &cb, budget);
+        }
+        // When the bounds say the smaller polynomial may divide the larger,
+        // try that first.
+        let (small, large) = if a.len() <= b.len() { (a, b) } else { (b, a) };
+        if bounds.iter().all(|&(w, d)| d == small.degree(w))
+            && large.div_exact(small, budget)?.is_some()
+        {
             return Ok(small.primitive());
         }
+        // Eliminate the variable of lowest degree.
+        v = bounds
+            .iter()
+            .map(|&(w, _)| w)
+            .min_by_key(|&w| (a.degree(w).max(b.degree(w)), std::cmp::Reverse(w)))
+            .expect("non-constant");
     }
-    let v = a.main_var().max(b.main_var()).expect("non-constant");
     let (da, db) = (a.degree(v), b.degree(v));
     if da == 0 {
         let cb = content_in(b, v, budget)?;
@@ -701,6 +780,148 @@ pub fn gcd(a: &Poly, b: &Poly, budget: &Budget) -> Result<Poly, CasError> {
     let pb = b.div_exact(&cb, budget)?.expect("content divides");
     let g = subresultant_gcd(&pa, &pb, v, budget)?;
     Ok(c.mul(&g, budget)?.primitive())
+}
+
+// ----- Images modulo a prime ------------------------------------------------
+
+/// The Mersenne prime 2^61 - 1.
+const P: u64 = (1 << 61) - 1;
+
+fn mulmod(a: u64, b: u64) -> u64 {
+    ((a as u128 * b as u128) % P as u128) as u64
+}
+
+fn powmod(mut b: u64, mut e: u64) -> u64 {
+    let mut r = 1;
+    while e > 0 {
+        if e & 1 == 1 {
+            r = mulmod(r, b);
+        }
+        b = mulmod(b, b);
+        e >>= 1;
+    }
+    r
+}
+
+fn invmod(a: u64) -> u64 {
+    powmod(a, P - 2)
+}
+
+fn int_mod(n: &num_bigint::BigInt) -> u64 {
+    use num_traits::ToPrimitive;
+    let m = n % num_bigint::BigInt::from(P);
+    let m = m.to_i128().expect("reduced modulo P");
+    (if m < 0 { m + P as i128 } else { m }) as u64
+}
+
+/// The residue of a rational, if its denominator is invertible.
+fn q_mod(q: &Q) -> Option<u64> {
+    let d = int_mod(q.denom());
+    if d == 0 {
+        return None;
+    }
+    Some(mulmod(int_mod(q.numer()), invmod(d)))
+}
+
+/// A deterministic pseudo-random residue for variable `v` in attempt `k`.
+fn point_value(v: Var, k: u64) -> u64 {
+    let mut z =
+        (v as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ k.wrapping_mul(0xd1b5_4a32_d192_ed03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    (z ^ (z >> 31)) % P
+}
+
+/// The univariate image in `v` of a polynomial whose coefficients have
+/// residues `res`, with the other variables at `point_value(·, k)`.
+fn image(p: &Poly, res: &[u64], v: Var, k: u64) -> Vec<u64> {
+    let mut out = vec![0u64; p.degree(v) as usize + 1];
+    for ((m, _), &c) in p.terms().iter().zip(res) {
+        let mut t = c;
+        let mut d = 0;
+        for &(w, e) in &m.0 {
+            if w == v {
+                d = e;
+            } else {
+                t = mulmod(t, powmod(point_value(w, k), e as u64));
+            }
+        }
+        out[d as usize] = (out[d as usize] + t) % P;
+    }
+    out
+}
+
+fn trim(p: &mut Vec<u64>) {
+    while p.len() > 1 && *p.last().expect("non-empty") == 0 {
+        p.pop();
+    }
+}
+
+/// The degree of the gcd of two univariate polynomials modulo P.
+fn uni_gcd_degree(mut a: Vec<u64>, mut b: Vec<u64>) -> usize {
+    trim(&mut a);
+    trim(&mut b);
+    if a.len() < b.len() {
+        std::mem::swap(&mut a, &mut b);
+    }
+    loop {
+        if b.len() == 1 {
+            return if b[0] == 0 { a.len() - 1 } else { 0 };
+        }
+        // a mod b
+        let inv = invmod(*b.last().expect("non-empty"));
+        while a.len() >= b.len() {
+            let f = mulmod(*a.last().expect("non-empty"), inv);
+            let shift = a.len() - b.len();
+            for (i, &bc) in b.iter().enumerate() {
+                let x = mulmod(f, bc);
+                a[shift + i] = (a[shift + i] + P - x) % P;
+            }
+            a.pop();
+            if a.is_empty() {
+                a.push(0);
+                break;
+            }
+        }
+        trim(&mut a);
+        std::mem::swap(&mut a, &mut b);
+    }
+}
+
+/// Upper bounds on the degree of `gcd(a, b)` in each of their variables,
+/// from images modulo P at pseudo-random points (an image at a point that
+/// keeps both leading coefficients non-zero can only have a gcd of larger or
+/// equal degree). `None` when no usable image was found.
+fn modular_degree_bounds(a: &Poly, b: &Poly) -> Option<Vec<(Var, u32)>> {
+    let ra: Vec<u64> = a
+        .terms()
+        .iter()
+        .map(|(_, c)| q_mod(c))
+        .collect::<Option<_>>()?;
+    let rb: Vec<u64> = b
+        .terms()
+        .iter()
+        .map(|(_, c)| q_mod(c))
+        .collect::<Option<_>>()?;
+    let mut vars = a.vars();
+    vars.extend(b.vars());
+    vars.sort_unstable();
+    vars.dedup();
+    let mut out = Vec::with_capacity(vars.len());
+    'var: for v in vars {
+        let (da, db) = (a.degree(v) as usize, b.degree(v) as usize);
+        for k in 0..3 {
+            let ia = image(a, &ra, v, k);
+            let ib = image(b, &rb, v, k);
+            if ia[da] == 0 || ib[db] == 0 {
+                continue;
+            }
+            out.push((v, uni_gcd_degree(ia, ib) as u32));
+            continue 'var;
+        }
+        return None;
+    }
+    Some(out)
 }
 
 /// The gcd of the coefficients of `p` seen as a polynomial in `v`.

@@ -304,7 +304,7 @@ fn budget_limits_blow_up() {
     assert!(matches!(cas.simplify(e), Err(CasError::TooLarge(_))));
     let e = parse(&mut cas, "2^100000000");
     assert!(matches!(cas.simplify(e), Err(CasError::TooLarge(_))));
-    let e = parse(&mut cas, "(a + b + c + d + e + f)^40");
+    let e = parse(&mut cas, "(a + b + c + d + e + f)^60");
     assert!(matches!(cas.simplify(e), Err(CasError::TooLarge(_))));
     let e = parse(&mut cas, "1/(x - x)");
     assert_eq!(cas.simplify(e), Err(CasError::DivisionByZero));

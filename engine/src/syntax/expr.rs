@@ -120,6 +120,11 @@ fn check_limits(src: &str) -> Result<(), ParseError> {
                 prev_operand = true;
             }
             '-' | '+' if !prev_operand => unary += 1,
+            '+' | '-' | '*' | '/' => {
+                // A binary operator ends a chain of right-associative powers.
+                pows = 0;
+                prev_operand = false;
+            }
             '^' => {
                 pows += 1;
                 prev_operand = false;

@@ -1,0 +1,142 @@
+//! Property tests of the CAS core: normalisation is value-preserving and
+//! canonical, identities vanish, derivatives agree with finite differences,
+//! and printing round-trips.
+
+use proptest::prelude::*;
+use routh::cas::{Cas, CasError, ExprId, Symbol};
+use routh::syntax::parse_expr;
+
+use crate::ast::{angle, expr, expr_sized, Ast, SYMS};
+
+fn config() -> ProptestConfig {
+    ProptestConfig {
+        cases: 96,
+        failure_persistence: None,
+        // A fixed seed keeps CI runs reproducible.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed_2026),
+        ..ProptestConfig::default()
+    }
+}
+
+fn point() -> impl Strategy<Value = [f64; 4]> {
+    [-2.0f64..2.0, -2.0f64..2.0, -2.0f64..2.0, -2.0f64..2.0]
+}
+
+/// The value of `e` at `p`, if it is finite and moderate.
+fn value(cas: &Cas, e: ExprId, p: &[f64; 4]) -> Option<f64> {
+    let env = |s: &Symbol| SYMS.iter().position(|n| **n == *s.name).map(|i| p[i]);
+    cas.eval(e, &env).ok().filter(|v| v.abs() < 1e6)
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn simplify_preserves_value(ast in expr(), p in point()) {
+        let mut cas = Cas::new();
+        let e = ast.build(&mut cas, false);
+        let s = match cas.simplify(e) {
+            Ok(s) => s,
+            Err(CasError::DivisionByZero) | Err(CasError::TooLarge(_)) => return Ok(()),
+            Err(err) => panic!("{err}"),
+        };
+        let (Some(v), Some(w)) = (value(&cas, e, &p), value(&cas, s, &p)) else { return Ok(()) };
+        prop_assert!(close(v, w, 1e-6), "{} = {v} but {} = {w}", cas.to_text(e), cas.to_text(s));
+    }
+
+    #[test]
+    fn identities_normalise_to_zero(a in expr_sized(3, 12), b in expr_sized(3, 12), u in angle(), v in angle()) {
+        let mut cas = Cas::new();
+        let ids = [
+            format!("({a})*(sin({u})^2 + cos({u})^2) - ({a})", a = a.source(), u = u.source()),
+            format!("(({a}) + ({b})) - ({b}) - ({a})", a = a.source(), b = b.source()),
+            format!("(({a})*(({b})^2 + 1))/(({b})^2 + 1) - ({a})", a = a.source(), b = b.source()),
+            format!("sin(({u}) + ({v})) - sin({u})*cos({v}) - cos({u})*sin({v})", u = u.source(), v = v.source()),
+            format!("cos(2*({u})) - 1 + 2*sin({u})^2", u = u.source()),
+            format!("tan({u})*cos({u}) - sin({u})", u = u.source()),
+            format!("(({a}) - ({b}))*(({a}) + ({b})) - ({a})^2 + ({b})^2", a = a.source(), b = b.source()),
+        ];
+        for id in ids {
+            let e = parse_expr(&mut cas, &id).unwrap();
+            match cas.simplify(e) {
+                Ok(s) => prop_assert_eq!(cas.to_text(s), "0", "{}", id),
+                Err(CasError::DivisionByZero) | Err(CasError::TooLarge(_)) => {}
+                Err(err) => panic!("{err}"),
+            }
+        }
+    }
+
+    #[test]
+    fn diff_matches_central_differences(ast in expr_sized(3, 16), p in point(), var in 0..SYMS.len()) {
+        let mut cas = Cas::new();
+        let e = ast.build(&mut cas, false);
+        let x = Symbol::new(SYMS[var], 0);
+        let d = cas.diff(e, &x);
+        let Ok(ds) = cas.simplify(d) else { return Ok(()) };
+        let h = 1e-5;
+        let mut plus = p;
+        plus[var] += h;
+        let mut minus = p;
+        minus[var] -= h;
+        let (Some(fp), Some(fm), Some(dv), Some(dsv)) =
+            (value(&cas, e, &plus), value(&cas, e, &minus), value(&cas, d, &p), value(&cas, ds, &p))
+        else { return Ok(()) };
+        // Skip points near a pole, where the difference quotient is meaningless.
+        prop_assume!(dv.abs() < 1e3);
+        let fd = (fp - fm) / (2.0 * h);
+        prop_assert!(close(fd, dv, 1e-4), "d/d{} {}: fd {fd}, symbolic {dv}", SYMS[var], cas.to_text(e));
+        prop_assert!(close(dv, dsv, 1e-6));
+    }
+
+    #[test]
+    fn printing_then_parsing_gives_the_same_node(ast in expr()) {
+        let mut cas = Cas::new();
+        let e = ast.build(&mut cas, false);
+        // The parser agrees with the constructors …
+        let from_source = parse_expr(&mut cas, &ast.source()).unwrap();
+        prop_assert_eq!(from_source, e);
+        // … and printed text parses back to the same node, simplified or not.
+        let text = cas.to_text(e);
+        prop_assert_eq!(parse_expr(&mut cas, &text).unwrap(), e, "{}", text);
+        if let Ok(s) = cas.simplify(e) {
+            let text = cas.to_text(s);
+            prop_assert_eq!(parse_expr(&mut cas, &text).unwrap(), s, "{}", text);
+            // The canonical form is a fixed point.
+            prop_assert_eq!(cas.simplify(s).unwrap(), s);
+        }
+    }
+
+    #[test]
+    fn canonical_form_does_not_depend_on_input_order(ast in expr(), other in expr()) {
+        let mut one = Cas::new();
+        let e1 = ast.build(&mut one, false);
+        let r1 = one.simplify(e1).map(|s| one.to_text(s));
+        // A second workspace that has seen other expressions first, so its
+        // generators are numbered differently, builds the operands swapped.
+        let mut two = Cas::new();
+        let o = other.build(&mut two, true);
+        let _ = two.simplify(o);
+        let e2 = ast.build(&mut two, true);
+        let r2 = two.simplify(e2).map(|s| two.to_text(s));
+        prop_assert_eq!(r1, r2);
+    }
+}
+
+/// Rebuilding an [`Ast`] twice in one workspace gives the same node.
+#[test]
+fn hash_consing_shares_equal_subtrees() {
+    let mut cas = Cas::new();
+    let ast = Ast::Add(
+        Box::new(Ast::Sym(0)),
+        Box::new(Ast::Sin(Box::new(Ast::Sym(1)))),
+    );
+    let a = ast.build(&mut cas, false);
+    let n = cas.len();
+    let b = ast.build(&mut cas, true);
+    assert_eq!(a, b);
+    assert_eq!(cas.len(), n);
+}
