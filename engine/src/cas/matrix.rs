@@ -21,6 +21,9 @@ pub struct Matrix {
 
 type RfMat = Vec<Vec<RatFunc>>;
 
+/// Largest size inverted through the adjugate rather than by elimination.
+const ADJUGATE_MAX: usize = 4;
+
 impl Matrix {
     /// A matrix from row-major entries.
     pub fn new(rows: usize, cols: usize, data: Vec<ExprId>) -> Matrix {
@@ -287,8 +290,50 @@ impl Matrix {
             )));
         }
         let n = self.rows;
+        if n <= ADJUGATE_MAX {
+            return self.adjugate_inverse(cas);
+        }
         let id = Matrix::identity(cas, n);
         self.solve(cas, &id)
+    }
+
+    /// The inverse as `adj(M) / det(M)`: for small matrices of rational
+    /// functions this keeps intermediate expressions far smaller than
+    /// elimination, which fills every entry with nested fractions.
+    fn adjugate_inverse(&self, cas: &mut Cas) -> Result<Matrix, CasError> {
+        let n = self.rows;
+        let det = self.det(cas)?;
+        let rdet = (*cas.normal_form(det)?).clone();
+        if rdet.is_zero() || (!cas.rf_is_exact(&rdet) && cas.rf_numerically_zero(&rdet)) {
+            return Err(CasError::Singular);
+        }
+        let inv_det = cas.rf_inv(&rdet)?;
+        let mut out: RfMat = vec![Vec::with_capacity(n); n];
+        for (i, row) in out.iter_mut().enumerate() {
+            for j in 0..n {
+                // inv[i][j] = (-1)^(i+j) det(minor without row j, column i) / det
+                let minor = self.minor(j, i);
+                let m = minor.det(cas)?;
+                let rm = (*cas.normal_form(m)?).clone();
+                let mut e = cas.rf_mul(&rm, &inv_det)?;
+                if (i + j) % 2 == 1 {
+                    e = cas.rf_neg(&e);
+                }
+                row.push(e);
+            }
+        }
+        Ok(Matrix::from_rf(cas, &out, n))
+    }
+
+    /// The matrix without row `r` and column `c`.
+    pub fn minor(&self, r: usize, c: usize) -> Matrix {
+        let mut data = Vec::with_capacity((self.rows - 1) * (self.cols - 1));
+        for i in (0..self.rows).filter(|&i| i != r) {
+            for j in (0..self.cols).filter(|&j| j != c) {
+                data.push(self.get(i, j));
+            }
+        }
+        Matrix::new(self.rows - 1, self.cols - 1, data)
     }
 
     /// The solution `X` of `self X = b` for a square invertible `self`.

@@ -57,6 +57,9 @@ use super::Cas;
 pub(crate) enum GenKind {
     /// A symbol or π: algebraically independent of everything else.
     Atom,
+    /// `tan(a/2)` for an angle `a`: the variable in which `cos a` and
+    /// `sin a` are rational (Weierstrass).
+    HalfTan { angle: ExprId },
     /// `cos a`; the matching `sin a` is `sin`.
     Cos,
     /// `sin a`, with the relation `sin² a = 1 − cos² a`.
@@ -127,14 +130,36 @@ impl Cas {
         v
     }
 
-    /// The `(cos, sin)` generators of an angle.
-    fn trig_gens(&mut self, angle: ExprId) -> (Var, Var) {
+    /// The generator `tan(a/2)` of an angle.
+    fn half_tan(&mut self, angle: ExprId) -> Var {
+        let exact = matches!(self.arena.node(angle), Node::Sym(_));
+        let half = self.arena.rational(1, 2);
+        let h = self.arena.mul2(half, angle);
+        let te = self.arena.intern_func(Func::Tan, h);
+        self.gen_for(te, GenKind::HalfTan { angle }, exact)
+    }
+
+    /// The `(cos, sin)` generators of an angle, used to present results.
+    fn cos_sin(&mut self, angle: ExprId) -> (Var, Var) {
         let exact = matches!(self.arena.node(angle), Node::Sym(_));
         let ce = self.arena.intern_func(Func::Cos, angle);
         let se = self.arena.intern_func(Func::Sin, angle);
         let c = self.gen_for(ce, GenKind::Cos, exact);
         let s = self.gen_for(se, GenKind::Sin { cos: c }, exact);
         (c, s)
+    }
+
+    /// `(cos a, sin a) = ((1 - t²)/(1 + t²), 2t/(1 + t²))` with `t = tan(a/2)`.
+    fn base_trig(&mut self, angle: ExprId) -> Result<(RatFunc, RatFunc), CasError> {
+        let t = self.half_tan(angle);
+        let t2 = Poly::monomial(Mono::var(t, 2), Q::one());
+        let den = Poly::one().add(&t2);
+        let c = self.cancel(Poly::one().sub(&t2), den.clone())?;
+        let s = self.cancel(
+            Poly::monomial(Mono::var(t, 1), Q::from_integer(2.into())),
+            den,
+        )?;
+        Ok((c, s))
     }
 
     /// Whether every generator of `rf` keeps the zero test exact.
@@ -151,10 +176,6 @@ impl Cas {
     /// The relation of a generator: `v^power → replacement`.
     fn rule(&self, v: Var) -> Option<(u32, Poly)> {
         match &self.gens[v as usize].kind {
-            GenKind::Sin { cos } => {
-                let c2 = Poly::monomial(Mono::var(*cos, 2), Q::one());
-                Some((2, Poly::one().sub(&c2)))
-            }
             GenKind::Root { radicand, index } => Some((*index, radicand.clone())),
             _ => None,
         }
@@ -165,7 +186,6 @@ impl Cas {
     fn reduce(&self, p: Poly) -> Result<(Poly, bool), CasError> {
         let reducible = |m: &Mono| {
             m.0.iter().any(|&(v, e)| match &self.gens[v as usize].kind {
-                GenKind::Sin { .. } => e >= 2,
                 GenKind::Root { index, .. } => e >= *index,
                 _ => false,
             })
@@ -240,12 +260,10 @@ impl Cas {
     /// multiplying with conjugates.
     fn rationalise(&self, mut num: Poly, mut den: Poly) -> Result<RatFunc, CasError> {
         loop {
-            let quad = den.vars().into_iter().rev().find(|&v| {
-                matches!(
-                    self.gens[v as usize].kind,
-                    GenKind::Sin { .. } | GenKind::Root { index: 2, .. }
-                )
-            });
+            let quad =
+                den.vars().into_iter().rev().find(|&v| {
+                    matches!(self.gens[v as usize].kind, GenKind::Root { index: 2, .. })
+                });
             let Some(v) = quad else { break };
             // den = p + q v  →  conjugate p − q v.
             let coeffs = den.coeffs_in(v);
@@ -557,8 +575,8 @@ impl Cas {
         let (mut c, mut s) = (one, zero);
         for (v, k) in exact {
             let angle = self.gens[v as usize].expr;
-            let (cv, sv) = self.trig_gens(angle);
-            let (ck, sk) = self.multiple_angle(cv, sv, &k)?;
+            let (c1, s1) = self.base_trig(angle)?;
+            let (ck, sk) = self.multiple_angle(&c1, &s1, &k)?;
             (c, s) = self.rotate(&c, &s, &ck, &sk)?;
         }
         if !rest_terms.is_empty() {
@@ -567,9 +585,7 @@ impl Cas {
                 den: ra.den.clone(),
             };
             let angle = self.rf_to_expr(&rest);
-            let (cv, sv) = self.trig_gens(angle);
-            let ck = RatFunc::poly(Poly::var(cv));
-            let sk = RatFunc::poly(Poly::var(sv));
+            let (ck, sk) = self.base_trig(angle)?;
             (c, s) = self.rotate(&c, &s, &ck, &sk)?;
         }
         let turns = quarter_turns
@@ -599,8 +615,13 @@ impl Cas {
         Ok((self.rf_add(&cc, &self.rf_neg(&ss))?, self.rf_add(&sc, &cs)?))
     }
 
-    /// `(cos kθ, sin kθ)` from the generators of θ, by binary powering.
-    fn multiple_angle(&self, cv: Var, sv: Var, k: &BigInt) -> Result<(RatFunc, RatFunc), CasError> {
+    /// `(cos kθ, sin kθ)` from `(cos θ, sin θ)`, by binary powering.
+    fn multiple_angle(
+        &self,
+        c1: &RatFunc,
+        s1: &RatFunc,
+        k: &BigInt,
+    ) -> Result<(RatFunc, RatFunc), CasError> {
         let n = k
             .abs()
             .to_u32()
@@ -608,8 +629,8 @@ impl Cas {
             .ok_or_else(|| CasError::TooLarge(format!("a multiple angle {k}·θ")))?;
         let mut rc = RatFunc::constant(Q::one());
         let mut rs = RatFunc::constant(Q::zero());
-        let mut bc = RatFunc::poly(Poly::var(cv));
-        let mut bs = RatFunc::poly(Poly::var(sv));
+        let mut bc = c1.clone();
+        let mut bs = s1.clone();
         let mut m = n;
         while m > 0 {
             if m & 1 == 1 {
@@ -675,7 +696,9 @@ impl Cas {
 
     /// The canonical expression of a fraction in normal form.
     pub fn rf_to_expr(&mut self, rf: &RatFunc) -> ExprId {
-        let (mut num, mut den) = (rf.num.clone(), rf.den.clone());
+        let (mut num, mut den) = self
+            .untan(rf.num.clone(), rf.den.clone())
+            .expect("conversion back to sin/cos stays within the budget");
         // Present factors 1 - cos² a of the denominator as sin² a, and cancel
         // a sine of the numerator against them: cot a prints as cos a/sin a.
         let mut sine_powers: Vec<(Var, u32)> = Vec::new();
@@ -718,6 +741,82 @@ impl Cas {
             d = self.arena.mul2(d, sp);
         }
         self.arena.div(n, d)
+    }
+
+    /// Rewrites a fraction in the variables `t = tan(a/2)` as a fraction of
+    /// polynomials in `cos a` and `sin a` (each sine to the first power at
+    /// most): with `a = ⌈deg N / 2⌉`, `N/(1 + t²)^a` is a trigonometric
+    /// polynomial of degree `a`, since `tʲ/(1 + t²)^a = sinʲ(a/2) cos^(2a−j)(a/2)`,
+    /// and `1 + t² = 2/(1 + cos a)` accounts for the difference of degrees.
+    fn untan(&mut self, mut num: Poly, mut den: Poly) -> Result<(Poly, Poly), CasError> {
+        let mut tans: Vec<(Var, ExprId)> = num
+            .vars()
+            .into_iter()
+            .chain(den.vars())
+            .filter_map(|v| match self.gens[v as usize].kind {
+                GenKind::HalfTan { angle } => Some((v, angle)),
+                _ => None,
+            })
+            .collect();
+        tans.sort_unstable();
+        tans.dedup();
+        if tans.is_empty() {
+            return Ok((num, den));
+        }
+        for (t, angle) in tans {
+            let (c, s) = self.cos_sin(angle);
+            let a = num.degree(t).div_ceil(2);
+            let b = den.degree(t).div_ceil(2);
+            let mut n2 = self.half_angle_poly(&num, t, a, c, s)?;
+            let mut d2 = self.half_angle_poly(&den, t, b, c, s)?;
+            let half = Q::new(1.into(), 2.into());
+            let half_one_plus_c =
+                Poly::from_terms(vec![(Mono::one(), half.clone()), (Mono::var(c, 1), half)]);
+            if a > b {
+                d2 = d2.mul(&half_one_plus_c.pow(a - b, &self.budget)?, &self.budget)?;
+            } else if b > a {
+                n2 = n2.mul(&half_one_plus_c.pow(b - a, &self.budget)?, &self.budget)?;
+            }
+            num = n2;
+            den = d2;
+        }
+        // Keep the denominator's rational content in the numerator.
+        let cd = den.rational_content();
+        let inv = cd.recip();
+        Ok((num.scale(&inv), den.scale(&inv)))
+    }
+
+    /// `Σ p_j tʲ / (1 + t²)^a` as a polynomial in `cos`, `sin` of the angle.
+    fn half_angle_poly(&self, p: &Poly, t: Var, a: u32, c: Var, s: Var) -> Result<Poly, CasError> {
+        let bud = &self.budget;
+        let half = Q::new(1.into(), 2.into());
+        let cos_half_sq = Poly::from_terms(vec![
+            (Mono::one(), half.clone()),
+            (Mono::var(c, 1), half.clone()),
+        ]);
+        let sin_half_sq = Poly::from_terms(vec![
+            (Mono::one(), half.clone()),
+            (Mono::var(c, 1), -half.clone()),
+        ]);
+        let sin_cos_half = Poly::monomial(Mono::var(s, 1), half);
+        let mut out: Vec<(Mono, Q)> = Vec::new();
+        for (j, pj) in p.coeffs_in(t).into_iter().enumerate() {
+            if pj.is_zero() {
+                continue;
+            }
+            let j = j as u32;
+            let h = if j % 2 == 0 {
+                sin_half_sq
+                    .pow(j / 2, bud)?
+                    .mul(&cos_half_sq.pow(a - j / 2, bud)?, bud)?
+            } else {
+                sin_cos_half
+                    .mul(&sin_half_sq.pow((j - 1) / 2, bud)?, bud)?
+                    .mul(&cos_half_sq.pow(a - (j + 1) / 2, bud)?, bud)?
+            };
+            out.extend(pj.mul(&h, bud)?.terms().iter().cloned());
+        }
+        Ok(Poly::from_terms(out))
     }
 
     /// The `(sin, cos)` generator pairs whose cosine occurs squared in `p`.
