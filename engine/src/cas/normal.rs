@@ -3,42 +3,55 @@
 //!
 //! # Design
 //!
-//! An expression is mapped to a fraction `N / D` of polynomials in
-//! *generators*: symbols, `π`, `cos a` and `sin a` for each angle `a`, and
-//! opaque kernels (`exp`, `log`, `abs`, roots) for anything else.
-//! Trigonometric functions of sums and integer multiples are expanded, so
-//! only `sin`/`cos` of single symbols remain, and `tan`, `sec`, `csc`, `cot`
-//! are rewritten through them.
-//!
 //! The ring ℚ[cos a, sin a]/(sin² a + cos² a − 1) has no unique
-//! factorisation (`(1 − cos a)(1 + cos a) = sin² a`), so cancelling by gcd is
-//! not canonical in it.
-//! We therefore keep every fraction in this form:
+//! factorisation (`(1 − cos a)(1 + cos a) = sin a · sin a`), so cancelling
+//! common factors by gcd is not canonical in it, and keeping denominators
+//! free of sines (by multiplying with conjugates) makes every inverse pay for
+//! a field norm: the denominator of a 3×3 inverse doubles in degree for each
+//! angle.
+//! We therefore compute in a representation where factorisation *is*
+//! unique: each angle `a` is represented by the single variable
+//! `t = tan(a/2)`, with
 //!
-//! 1. `N` is *reduced*: `sin² a` is replaced by `1 − cos² a`, so every `sin`
-//!    occurs to the power 0 or 1.
-//!    The reduced representative of an element of the ring is unique.
-//! 2. `D` contains no `sin` at all.
-//!    A denominator `p + q sin a` is made free of `sin a` by multiplying
-//!    numerator and denominator by its conjugate `p − q sin a`
-//!    (the field norm), as one rationalises a surd.
-//! 3. `gcd(N, D) = 1` in the ordinary polynomial ring, where factorisation is
-//!    unique, and `D` is primitive with a positive leading coefficient in an
-//!    order of generators fixed by their structure.
+//! ```text
+//! cos a = (1 − t²)/(1 + t²),    sin a = 2t/(1 + t²)
+//! ```
 //!
-//! With `D` free of sines, `N/D` can be viewed as a vector over the unique
-//! factorisation domain ℚ[symbols, cosines] with one coordinate per
-//! square-free product of sines; the three conditions then determine `N` and
-//! `D` uniquely, so two expressions that are equal as functions get the same
-//! form, and an expression is zero exactly when `N` is the zero polynomial.
+//! (the Weierstrass substitution).
+//! Then every expression of the class is a rational function in independent
+//! variables — symbols, `π`, and one `t` per angle — and its normal form is
+//! `N / D` with `gcd(N, D) = 1` (an exact multivariate gcd, see
+//! [`crate::cas::poly`]) and `D` primitive with a positive leading coefficient.
+//! That form is unique, so two expressions that are equal as functions have
+//! the same normal form, and an expression is zero exactly when `N` is the
+//! zero polynomial.
+//! Trigonometric functions of sums and integer multiples are expanded by the
+//! addition formulas, and `tan`, `sec`, `csc`, `cot` are quotients.
+//!
+//! # Presentation
+//!
+//! Results are shown in `sin`/`cos` of single angles, never in `t`:
+//! [`Cas::rf_to_expr`] rewrites `N/D` angle by angle, using that
+//! `tʲ/(1 + t²)^k = sinʲ(a/2) cos^(2k−j)(a/2)` is a polynomial of degree `k`
+//! in `cos a`, `sin a` (with `sin a` to the first power at most), and
+//! `1 + t² = 2/(1 + cos a)`.
+//! Factors `1 − cos² a` of the result's denominator are shown as `sin² a` and
+//! cancel a sine of the numerator, so `cot a` prints as `cos(a)/sin(a)`.
+//! The presentation is a fixed function of the unique normal form, hence
+//! canonical too; it never depends on the order in which generators were
+//! met.
+//!
+//! # Exactness
 //!
 //! The zero test is exact for expressions built from rationals, `π`,
 //! symbols, `+ − × ÷`, integer powers and trigonometric functions of integer
-//! combinations of symbols (plus multiples of π/2).
-//! Outside that class (`exp`, `log`, `abs`, fractional powers, angles such as
+//! combinations of symbols (plus multiples of π/2); `exp` of integer
+//! combinations of monomials is exact too.
+//! Outside that class (`log`, `abs`, fractional powers, angles such as
 //! `θ/2`), the kernels are treated as independent unknowns, which can miss an
-//! identity between them; [`crate::cas::Cas::is_zero`] then falls back to a
-//! randomised numeric test at several points.
+//! identity between them; [`Cas::is_zero`] and [`Cas::simplify`] then fall
+//! back to a randomised numeric test at twelve deterministic points (six with
+//! positive values, six of random sign).
 
 use std::rc::Rc;
 
@@ -60,9 +73,9 @@ pub(crate) enum GenKind {
     /// `tan(a/2)` for an angle `a`: the variable in which `cos a` and
     /// `sin a` are rational (Weierstrass).
     HalfTan { angle: ExprId },
-    /// `cos a`; the matching `sin a` is `sin`.
+    /// `cos a`, only in presented results (never inside a [`RatFunc`]).
     Cos,
-    /// `sin a`, with the relation `sin² a = 1 − cos² a`.
+    /// `sin a`, only in presented results; `cos` is its partner.
     Sin { cos: Var },
     /// `radicand^(1/index)`, with the relation `gen^index = radicand`.
     Root { radicand: Poly, index: u32 },
@@ -82,9 +95,9 @@ pub(crate) struct Gen {
 /// A fraction of polynomials in normal form (see the module docs).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct RatFunc {
-    /// The reduced numerator.
+    /// The numerator, coprime to the denominator.
     pub num: Poly,
-    /// The sine-free, primitive denominator.
+    /// The primitive denominator with a positive leading coefficient.
     pub den: Poly,
 }
 
@@ -181,8 +194,8 @@ impl Cas {
         }
     }
 
-    /// Rewrites `p` with every relation applied, so that sines occur to the
-    /// first power at most. Returns whether anything changed.
+    /// Rewrites `p` with every relation of a root applied (`g^k → radicand`).
+    /// Returns whether anything changed.
     fn reduce(&self, p: Poly) -> Result<(Poly, bool), CasError> {
         let reducible = |m: &Mono| {
             m.0.iter().any(|&(v, e)| match &self.gens[v as usize].kind {
@@ -256,8 +269,8 @@ impl Cas {
         })
     }
 
-    /// Makes a denominator free of generators with quadratic relations by
-    /// multiplying with conjugates.
+    /// Makes a denominator free of square roots by multiplying with
+    /// conjugates.
     fn rationalise(&self, mut num: Poly, mut den: Poly) -> Result<RatFunc, CasError> {
         loop {
             let quad =

@@ -416,16 +416,20 @@ fn latex(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
             if cn != 1.into() || p.num.is_empty() {
                 write!(num, "{cn}").unwrap();
             }
+            // A lone factor over a fraction bar needs no parentheses.
+            let has_den = cd != 1.into() || !p.den.is_empty();
+            let lone = num.is_empty() && p.num.len() == 1 && has_den;
             for &x in &p.num {
                 if !num.is_empty() {
                     num.push(' ');
                 }
-                latex(a, x, P_MUL + 1, false, &mut num);
+                latex(a, x, if lone { 0 } else { P_MUL + 1 }, false, &mut num);
             }
             let mut den = String::new();
             if cd != 1.into() {
                 write!(den, "{cd}").unwrap();
             }
+            let lone_den = cd == 1.into() && p.den.len() == 1 && p.den[0].1.is_one();
             for (b, k) in &p.den {
                 if !den.is_empty() {
                     den.push(' ');
@@ -435,7 +439,7 @@ fn latex(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
                     latex(a, *b, 0, false, &mut den);
                     den.push('}');
                 } else {
-                    latex(a, *b, P_POW + 1, false, &mut den);
+                    latex(a, *b, if lone_den { 0 } else { P_POW + 1 }, false, &mut den);
                     if !k.is_one() {
                         den.push_str("^{");
                         latex_num(k, false, 0, &mut den);

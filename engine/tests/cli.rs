@@ -1,0 +1,76 @@
+//! The `routh` binary end to end: outputs, formats, and errors with exit
+//! codes.
+
+use std::process::Command;
+
+/// Runs `routh` with `args`; returns (exit code, stdout, stderr).
+fn routh(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_routh"))
+        .args(args)
+        .output()
+        .expect("runs the binary");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).trim_end().to_string(),
+        String::from_utf8_lossy(&out.stderr).trim_end().to_string(),
+    )
+}
+
+#[test]
+fn simplify_reduces_identities_to_zero() {
+    for e in [
+        "sin(x)^2 + cos(x)^2 - 1",
+        "sin(2*x) - 2*sin(x)*cos(x)",
+        "cos(x + y) - cos(x)*cos(y) + sin(x)*sin(y)",
+        "(a*b + a*c)/(a*(b + c)) - 1",
+        "tan(x) - sin(x)/cos(x)",
+    ] {
+        assert_eq!(routh(&["simplify", e]), (0, "0".into(), String::new()), "{e}");
+    }
+}
+
+#[test]
+fn simplify_leaves_non_identities_alone() {
+    let (code, out, _) = routh(&["simplify", "sin(x)^2 + cos(x)^2 - 2"]);
+    assert_eq!((code, out.as_str()), (0, "-1"));
+    let (code, out, _) = routh(&["simplify", "-x + y"]);
+    assert_eq!((code, out.as_str()), (0, "y - x"));
+}
+
+#[test]
+fn formats() {
+    let (_, latex, _) = routh(&["simplify", "theta'^2/2 + J_B", "--format", "latex"]);
+    assert_eq!(latex, r"\frac{2 J_{B} + \dot{\theta}^{2}}{2}");
+    let (_, rust, _) = routh(&["simplify", "sqrt(x)*y", "--format", "rust"]);
+    assert_eq!(rust, "(x.sqrt() * y)");
+}
+
+#[test]
+fn diff_prints_the_canonical_derivative() {
+    let (code, out, _) = routh(&["diff", "1/2*m*(x'^2 + y'^2) + m*g*y", "x'"]);
+    assert_eq!((code, out.as_str()), (0, "m*x'"));
+    let (code, out, _) = routh(&["diff", "sin(theta)^2", "theta"]);
+    assert_eq!((code, out.as_str()), (0, "2*sin(theta)*cos(theta)"));
+}
+
+#[test]
+fn errors_exit_non_zero_with_a_pointer() {
+    let (code, out, err) = routh(&["simplify", "1 + * 2"]);
+    assert_eq!(code, 2);
+    assert!(out.is_empty());
+    assert_eq!(
+        err,
+        "syntax error at line 1, column 5: expected an expression, found `*`\n  1 + * 2\n      ^"
+    );
+    let (code, _, err) = routh(&["simplify", "(a + b)^100000"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("too large"), "{err}");
+    let (code, _, err) = routh(&["simplify", "1/(sin(x)^2 + cos(x)^2 - 1)"]);
+    assert_eq!((code, err.as_str()), (2, "error: division by zero"));
+    let (code, _, err) = routh(&["diff", "x^2", "2x"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("not a variable name"), "{err}");
+    let (code, _, err) = routh(&["simplify", "frob(x)"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("unknown function `frob`"), "{err}");
+}
