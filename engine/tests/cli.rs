@@ -25,7 +25,11 @@ fn simplify_reduces_identities_to_zero() {
         "(a*b + a*c)/(a*(b + c)) - 1",
         "tan(x) - sin(x)/cos(x)",
     ] {
-        assert_eq!(routh(&["simplify", e]), (0, "0".into(), String::new()), "{e}");
+        assert_eq!(
+            routh(&["simplify", e]),
+            (0, "0".into(), String::new()),
+            "{e}"
+        );
     }
 }
 

@@ -49,12 +49,24 @@ enum Format {
     Rust,
 }
 
-fn render(cas: &Cas, e: ExprId, format: Format) -> String {
-    match format {
+/// Largest result printed, in tree nodes; beyond it the text would run to
+/// many megabytes (sharing in the DAG can make it exponential).
+const MAX_PRINT_NODES: u64 = 200_000;
+
+fn render(cas: &Cas, e: ExprId, format: Format) -> Result<String, String> {
+    let size = cas.tree_size(e);
+    if size > MAX_PRINT_NODES {
+        return Err(format!(
+            "error: the result is too large to print: {} nodes written out ({} distinct); the limit is {MAX_PRINT_NODES}",
+            if size == u64::MAX { "more than 2^64".to_string() } else { size.to_string() },
+            cas.dag_size(&[e])
+        ));
+    }
+    Ok(match format {
         Format::Text => cas.to_text(e),
         Format::Latex => cas.to_latex(e),
         Format::Rust => cas.to_rust(e, &rust_symbol),
-    }
+    })
 }
 
 fn parse_var(s: &str) -> Result<Symbol, String> {
@@ -79,14 +91,14 @@ fn run(cli: Cli) -> Result<String, String> {
         Command::Simplify { expr, format } => {
             let e = parse_expr(&mut cas, &expr).map_err(|e| e.to_string())?;
             let s = cas.simplify(e).map_err(|e| format!("error: {e}"))?;
-            Ok(render(&cas, s, format))
+            render(&cas, s, format)
         }
         Command::Diff { expr, var, format } => {
             let x = parse_var(&var).map_err(|e| format!("error: {e}"))?;
             let e = parse_expr(&mut cas, &expr).map_err(|e| e.to_string())?;
             let d = cas.diff(e, &x);
             let s = cas.simplify(d).map_err(|e| format!("error: {e}"))?;
-            Ok(render(&cas, s, format))
+            render(&cas, s, format)
         }
     }
 }

@@ -244,6 +244,32 @@ impl Arena {
         count
     }
 
+    /// The number of nodes of `e` written out as a tree (shared subtrees
+    /// counted every time they occur), saturating at `u64::MAX`: the size of
+    /// its printed form, which can be exponential in the DAG size.
+    pub fn tree_size(&self, e: ExprId) -> u64 {
+        let mut memo: HashMap<ExprId, u64> = HashMap::new();
+        let mut stack = vec![(e, false)];
+        while let Some((id, expanded)) = stack.pop() {
+            if memo.contains_key(&id) {
+                continue;
+            }
+            let kids = self.children(id);
+            if expanded {
+                let n = kids.iter().fold(1u64, |acc, k| acc.saturating_add(memo[k]));
+                memo.insert(id, n);
+            } else {
+                stack.push((id, true));
+                stack.extend(
+                    kids.into_iter()
+                        .filter(|k| !memo.contains_key(k))
+                        .map(|k| (k, false)),
+                );
+            }
+        }
+        memo[&e]
+    }
+
     /// The children of a node, in order.
     pub fn children(&self, id: ExprId) -> Vec<ExprId> {
         match self.node(id) {

@@ -325,3 +325,35 @@ fn numeric_fallback_outside_the_exact_class() {
     let e = parse(&mut cas, "sqrt(x^2) - x");
     assert!(!cas.is_zero(e).unwrap());
 }
+
+#[test]
+fn deep_nesting_within_the_parser_limit_does_not_overflow() {
+    // Tests run on 2 MiB threads; the parser's depth limit must leave room
+    // for every recursive pass.
+    for f in ["sin", "exp", "log", "sqrt"] {
+        let src = format!("{}x{}", format!("{f}(").repeat(190), ")".repeat(190));
+        let mut cas = Cas::new();
+        let e = parse(&mut cas, &src);
+        let s = cas.simplify(e).unwrap();
+        let _ = cas.to_text(s);
+        let _ = cas.to_latex(s);
+        let x = Symbol::new("x", 0);
+        let d = cas.diff(e, &x);
+        let _ = cas.eval(d, &|_: &Symbol| Some(0.3));
+    }
+}
+
+#[test]
+fn tree_size_measures_the_printed_form() {
+    let mut cas = Cas::new();
+    let e = parse(&mut cas, "(x + 1)*(x + 1)^2 + sin(x + 1)");
+    // Construction makes it (x + 1)^3 + sin(x + 1): 6 + 4 nodes.
+    assert_eq!(cas.tree_size(e), 10);
+    // tan nests into sin(u)/cos(u) of the level below: the DAG stays small
+    // while the written-out tree doubles at every level.
+    let src = format!("{}x{}", "tan(".repeat(40), ")".repeat(40));
+    let e = parse(&mut cas, &src);
+    let s = cas.simplify(e).unwrap();
+    assert!(cas.dag_size(&[s]) < 2_000);
+    assert!(cas.tree_size(s) > 1 << 40);
+}
