@@ -4,6 +4,15 @@
 use proptest::prelude::*;
 use routh::cas::{Cas, ExprId, Func};
 
+/// The proptest seed: fixed, so CI runs are reproducible, unless
+/// `ROUTH_PROPTEST_SEED` asks for another one (to explore locally).
+pub fn seed() -> proptest::test_runner::RngSeed {
+    let s = std::env::var("ROUTH_PROPTEST_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok());
+    proptest::test_runner::RngSeed::Fixed(s.unwrap_or(0x5eed_2026))
+}
+
 pub const SYMS: [&str; 4] = ["x", "y", "z", "a"];
 
 #[derive(Clone, Debug)]

@@ -10,10 +10,9 @@ use crate::ast::{angle, expr, expr_sized, Ast, SYMS};
 
 fn config() -> ProptestConfig {
     ProptestConfig {
-        cases: 96,
+        cases: 160,
         failure_persistence: None,
-        // A fixed seed keeps CI runs reproducible.
-        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed_2026),
+        rng_seed: crate::ast::seed(),
         ..ProptestConfig::default()
     }
 }

@@ -50,7 +50,7 @@ proptest! {
     #![proptest_config(ProptestConfig {
         cases: 2000,
         failure_persistence: None,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed_2026),
+        rng_seed: crate::ast::seed(),
         ..ProptestConfig::default()
     })]
 

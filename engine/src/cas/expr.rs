@@ -468,7 +468,15 @@ impl Arena {
                     coeff *= q;
                 }
                 Node::Mul(xs) => stack.extend(xs.iter().rev().copied()),
-                Node::Pow(b, e) => parts.push((*b, *e)),
+                Node::Pow(b, e) => {
+                    // `1/0` absorbs a product: the whole product is undefined.
+                    if self.as_num(*b).is_some_and(Zero::is_zero)
+                        && self.as_num(*e).is_some_and(Signed::is_negative)
+                    {
+                        return f;
+                    }
+                    parts.push((*b, *e))
+                }
                 _ => {
                     let one = self.one();
                     parts.push((f, one));
@@ -572,11 +580,15 @@ impl Arena {
     /// Folds `b ^ e` for rationals where the result stays small and exact.
     fn fold_numeric_pow(&mut self, b: &Q, e: &Q) -> Option<ExprId> {
         if b.is_zero() {
-            return if e.is_positive() {
-                Some(self.zero())
+            // A negative power of zero is undefined; it is kept as the one
+            // canonical marker `1/0` (the normal form reports it).
+            return Some(if e.is_positive() {
+                self.zero()
             } else {
-                None
-            };
+                let z = self.zero();
+                let m1 = self.int(-1);
+                self.intern(Node::Pow(z, m1))
+            });
         }
         let bits = b.numer().bits().max(b.denom().bits()).max(1);
         if e.is_integer() {
@@ -664,18 +676,21 @@ impl Arena {
         }
         let (ba, ea) = self.base_exp(a);
         let (bb, eb) = self.base_exp(b);
-        self.cmp(ba, bb).then_with(|| match (ea, eb) {
-            (None, None) => Ordering::Equal,
-            (None, Some(e)) => self.cmp_exponent_to_one(e).reverse(),
-            (Some(e), None) => self.cmp_exponent_to_one(e),
-            (Some(x), Some(y)) => self.cmp(x, y),
-        })
+        self.cmp(ba, bb).then_with(|| self.cmp_exponents(ea, eb))
     }
 
-    fn cmp_exponent_to_one(&self, e: ExprId) -> Ordering {
-        match self.as_num(e) {
+    /// Compares exponents, `None` standing for 1; symbolic exponents sort
+    /// after numeric ones.
+    fn cmp_exponents(&self, a: Option<ExprId>, b: Option<ExprId>) -> Ordering {
+        let to_one = |e: ExprId| match self.as_num(e) {
             Some(q) => q.cmp(&Q::one()),
             None => Ordering::Greater,
+        };
+        match (a, b) {
+            (None, None) => Ordering::Equal,
+            (None, Some(e)) => to_one(e).reverse(),
+            (Some(e), None) => to_one(e),
+            (Some(x), Some(y)) => self.cmp(x, y),
         }
     }
 
@@ -704,12 +719,7 @@ impl Arena {
                 Ordering::Equal => {}
                 o => return o,
             }
-            let o = match (ex, ey) {
-                (None, None) => Ordering::Equal,
-                (None, Some(e)) => self.cmp_exponent_to_one(e).reverse(),
-                (Some(e), None) => self.cmp_exponent_to_one(e),
-                (Some(x), Some(y)) => self.cmp(x, y),
-            };
+            let o = self.cmp_exponents(ex, ey);
             if o != Ordering::Equal {
                 // Higher powers first.
                 return o.reverse();

@@ -89,6 +89,17 @@ impl Matrix {
         )
     }
 
+    fn require_square(&self, what: &str) -> Result<(), CasError> {
+        if self.rows == self.cols {
+            Ok(())
+        } else {
+            Err(CasError::Shape(format!(
+                "{what} of a non-square {}×{} matrix",
+                self.rows, self.cols
+            )))
+        }
+    }
+
     /// The transpose.
     pub fn transpose(&self) -> Matrix {
         let mut data = Vec::with_capacity(self.data.len());
@@ -182,12 +193,7 @@ impl Matrix {
 
     /// The determinant, by fraction-free (Bareiss) elimination.
     pub fn det(&self, cas: &mut Cas) -> Result<ExprId, CasError> {
-        if self.rows != self.cols {
-            return Err(CasError::Shape(format!(
-                "determinant of a non-square {}×{} matrix",
-                self.rows, self.cols
-            )));
-        }
+        self.require_square("determinant")?;
         let n = self.rows;
         if n == 0 {
             return Ok(cas.one());
@@ -280,15 +286,11 @@ impl Matrix {
         Ok(basis)
     }
 
-    /// The inverse, by Gauss–Jordan elimination; [`CasError::Singular`] if
-    /// the matrix is not invertible.
+    /// The inverse: through the adjugate up to 4×4, by Gauss–Jordan
+    /// elimination beyond; [`CasError::Singular`] if the matrix is not
+    /// invertible.
     pub fn inverse(&self, cas: &mut Cas) -> Result<Matrix, CasError> {
-        if self.rows != self.cols {
-            return Err(CasError::Shape(format!(
-                "inverse of a non-square {}×{} matrix",
-                self.rows, self.cols
-            )));
-        }
+        self.require_square("inverse")?;
         let n = self.rows;
         if n <= ADJUGATE_MAX {
             return self.adjugate_inverse(cas);
@@ -345,6 +347,10 @@ impl Matrix {
             )));
         }
         let n = self.rows;
+        if n <= ADJUGATE_MAX {
+            let inv = self.inverse(cas)?;
+            return inv.mul(cas, b);
+        }
         let mut data = Vec::with_capacity(n * (n + b.cols));
         for i in 0..n {
             for j in 0..n {
