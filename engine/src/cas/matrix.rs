@@ -123,10 +123,14 @@ impl Matrix {
         Ok(m)
     }
 
-    fn from_rf(cas: &mut Cas, m: &RfMat, cols: usize) -> Matrix {
+    fn from_rf(cas: &mut Cas, m: &RfMat, cols: usize) -> Result<Matrix, CasError> {
         let rows = m.len();
-        let data = m.iter().flatten().map(|r| cas.rf_to_expr(r)).collect();
-        Matrix::new(rows, cols, data)
+        let data = m
+            .iter()
+            .flatten()
+            .map(|r| cas.rf_to_expr(r))
+            .collect::<Result<_, _>>()?;
+        Ok(Matrix::new(rows, cols, data))
     }
 
     /// Every entry in canonical form.
@@ -188,7 +192,7 @@ impl Matrix {
             }
             out.push(orow);
         }
-        Ok(Matrix::from_rf(cas, &out, other.cols))
+        Matrix::from_rf(cas, &out, other.cols)
     }
 
     /// The determinant, by fraction-free (Bareiss) elimination.
@@ -223,7 +227,7 @@ impl Matrix {
         if sign {
             d = cas.rf_neg(&d);
         }
-        Ok(cas.rf_to_expr(&d))
+        cas.rf_to_expr(&d)
     }
 
     /// Reduced row echelon form, in normal form, with the pivot columns.
@@ -281,7 +285,7 @@ impl Matrix {
                 v[pc] = cas.rf_neg(&m[r][f]);
             }
             let rows: RfMat = v.into_iter().map(|x| vec![x]).collect();
-            basis.push(Matrix::from_rf(cas, &rows, 1));
+            basis.push(Matrix::from_rf(cas, &rows, 1)?);
         }
         Ok(basis)
     }
@@ -324,7 +328,7 @@ impl Matrix {
                 row.push(e);
             }
         }
-        Ok(Matrix::from_rf(cas, &out, n))
+        Matrix::from_rf(cas, &out, n)
     }
 
     /// The matrix without row `r` and column `c`.
@@ -366,7 +370,7 @@ impl Matrix {
             return Err(CasError::Singular);
         }
         let out: RfMat = m.into_iter().map(|row| row[n..].to_vec()).collect();
-        Ok(Matrix::from_rf(cas, &out, b.cols))
+        Matrix::from_rf(cas, &out, b.cols)
     }
 
     /// `[[a, b], [c, d]]` in human text.

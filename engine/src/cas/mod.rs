@@ -111,7 +111,7 @@ impl Cas {
         let out = if !rf.is_zero() && !self.rf_is_exact(&rf) && self.rf_numerically_zero(&rf) {
             self.arena.zero()
         } else {
-            self.rf_to_expr(&rf)
+            self.rf_to_expr(&rf)?
         };
         self.simplify_cache.insert(e, out);
         self.simplify_cache.insert(out, out);

@@ -597,7 +597,7 @@ impl Cas {
                 num: Poly::from_terms(rest_terms),
                 den: ra.den.clone(),
             };
-            let angle = self.rf_to_expr(&rest);
+            let angle = self.rf_to_expr(&rest)?;
             let (ck, sk) = self.base_trig(angle)?;
             (c, s) = self.rotate(&c, &s, &ck, &sk)?;
         }
@@ -692,7 +692,7 @@ impl Cas {
                 num: Poly::from_terms(rest_terms),
                 den: ra.den.clone(),
             };
-            let re = self.rf_to_expr(&rest);
+            let re = self.rf_to_expr(&rest)?;
             if let Some(q) = self.arena.as_num(re) {
                 if q.is_zero() {
                     return Ok(acc);
@@ -708,10 +708,8 @@ impl Cas {
     // ----- Back to expressions -----------------------------------------------
 
     /// The canonical expression of a fraction in normal form.
-    pub fn rf_to_expr(&mut self, rf: &RatFunc) -> ExprId {
-        let (mut num, mut den) = self
-            .untan(rf.num.clone(), rf.den.clone())
-            .expect("conversion back to sin/cos stays within the budget");
+    pub fn rf_to_expr(&mut self, rf: &RatFunc) -> Result<ExprId, CasError> {
+        let (mut num, mut den) = self.untan(rf.num.clone(), rf.den.clone())?;
         // Present factors 1 - cos² a of the denominator as sin² a, and cancel
         // a sine of the numerator against them: cot a prints as cos a/sin a.
         let mut sine_powers: Vec<(Var, u32)> = Vec::new();
@@ -745,7 +743,7 @@ impl Cas {
         }
         let n = self.factored_expr(&num);
         if den.is_one() && sine_powers.is_empty() {
-            return n;
+            return Ok(n);
         }
         let mut d = self.factored_expr(&den);
         for (sv, power) in sine_powers {
@@ -753,7 +751,7 @@ impl Cas {
             let sp = self.arena.powi(se, power as i64);
             d = self.arena.mul2(d, sp);
         }
-        self.arena.div(n, d)
+        Ok(self.arena.div(n, d))
     }
 
     /// Rewrites a fraction in the variables `t = tan(a/2)` as a fraction of
