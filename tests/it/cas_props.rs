@@ -43,6 +43,8 @@ proptest! {
             Err(CasError::DivisionByZero) | Err(CasError::TooLarge(_)) => return Ok(()),
             Err(err) => panic!("{err}"),
         };
+        // The internal tan(a/2) variables never show in results.
+        prop_assert!(!cas.to_text(s).contains("tan("), "{}", cas.to_text(s));
         let (Some(v), Some(w)) = (value(&cas, e, &p), value(&cas, s, &p)) else { return Ok(()) };
         prop_assert!(close(v, w, 1e-6), "{} = {v} but {} = {w}", cas.to_text(e), cas.to_text(s));
     }

@@ -489,6 +489,21 @@ impl Cas {
                 Err(CasError::DivisionByZero)
             };
         }
+        let has_half_tan = rb
+            .num
+            .vars()
+            .into_iter()
+            .chain(rb.den.vars())
+            .any(|v| matches!(self.gens[v as usize].kind, GenKind::HalfTan { .. }));
+        if has_half_tan {
+            // A root of a trigonometric expression: an opaque kernel of the
+            // presented base, so results never show the internal tan(a/2).
+            let base = self.rf_to_expr(&rb)?;
+            let inv_r = self.arena.rational(1, r as i64);
+            let kernel = self.arena.intern_pow(base, inv_r);
+            let v = self.gen_for(kernel, GenKind::Opaque, false);
+            return self.rf_pow(&RatFunc::poly(Poly::var(v)), p);
+        }
         let radicand = if rb.den.is_one() {
             rb.num.clone()
         } else {
