@@ -63,6 +63,8 @@ pub struct Cas {
     pub(crate) rf_cache: HashMap<ExprId, Rc<RatFunc>>,
     simplify_cache: HashMap<ExprId, ExprId>,
     pub(crate) budget: Budget,
+    /// Nesting of normal-form computations; the work budget restarts at 0.
+    pub(crate) nf_depth: u32,
 }
 
 impl Deref for Cas {

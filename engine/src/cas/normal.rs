@@ -395,7 +395,7 @@ impl Cas {
         let base = if n < 0 { self.rf_inv(a)? } else { a.clone() };
         let k = u32::try_from(n.unsigned_abs())
             .ok()
-            .filter(|&k| k <= self.budget.max_degree)
+            .filter(|&k| k <= self.budget.max_degree())
             .ok_or_else(|| CasError::TooLarge(format!("a power with exponent {n}")))?;
         let (num, changed) = self.reduce(base.num.pow(k, &self.budget)?)?;
         let den = base.den.pow(k, &self.budget)?;
@@ -413,7 +413,13 @@ impl Cas {
         if let Some(rf) = self.rf_cache.get(&e) {
             return Ok(rf.clone());
         }
-        let rf = Rc::new(self.compute_normal_form(e)?);
+        if self.nf_depth == 0 {
+            self.budget.reset_work();
+        }
+        self.nf_depth += 1;
+        let rf = self.compute_normal_form(e);
+        self.nf_depth -= 1;
+        let rf = Rc::new(rf?);
         self.rf_cache.insert(e, rf.clone());
         Ok(rf)
     }
@@ -476,7 +482,7 @@ impl Cas {
         let r = q
             .denom()
             .to_u32()
-            .filter(|&r| r <= self.budget.max_degree)
+            .filter(|&r| r <= self.budget.max_degree())
             .ok_or_else(|| CasError::TooLarge(format!("a root of index {}", q.denom())))?;
         let p = q
             .numer()
@@ -653,7 +659,7 @@ impl Cas {
         let n = k
             .abs()
             .to_u32()
-            .filter(|&n| n <= self.budget.max_degree)
+            .filter(|&n| n <= self.budget.max_degree())
             .ok_or_else(|| CasError::TooLarge(format!("a multiple angle {k}·θ")))?;
         let mut rc = RatFunc::constant(Q::one());
         let mut rs = RatFunc::constant(Q::zero());

@@ -21,15 +21,18 @@ use super::num::{self, Q};
 /// A variable of a polynomial ring: an index into a generator table.
 pub type Var = u32;
 
-/// Limits that keep expansions from exhausting memory.
-#[derive(Clone, Copy, Debug)]
+/// Limits that keep expansions from exhausting memory or time.
+///
+/// Besides per-operation limits, a budget counts the term operations of a
+/// whole computation (one [`crate::cas::Cas::simplify`], say), so no input
+/// can keep the core busy for minutes.
+#[derive(Clone, Debug)]
 pub struct Budget {
-    /// Most terms a single polynomial may hold. Default: 100 000.
-    pub max_terms: usize,
-    /// Most term-by-term products a single multiplication may form. Default: 4 000 000.
-    pub max_products: usize,
-    /// Highest degree in any variable. Default: 10 000.
-    pub max_degree: u32,
+    max_terms: usize,
+    max_products: usize,
+    max_degree: u32,
+    max_work: u64,
+    work: std::cell::Cell<u64>,
 }
 
 impl Default for Budget {
@@ -38,7 +41,60 @@ impl Default for Budget {
             max_terms: 100_000,
             max_products: 4_000_000,
             max_degree: 10_000,
+            max_work: 100_000_000,
+            work: std::cell::Cell::new(0),
         }
+    }
+}
+
+impl Budget {
+    /// Most terms a single polynomial may hold. Default: 100 000.
+    pub fn with_max_terms(mut self, n: usize) -> Budget {
+        self.max_terms = n;
+        self
+    }
+
+    /// Most term-by-term products a single multiplication may form.
+    /// Default: 4 000 000.
+    pub fn with_max_products(mut self, n: usize) -> Budget {
+        self.max_products = n;
+        self
+    }
+
+    /// Highest degree in any variable. Default: 10 000.
+    pub fn with_max_degree(mut self, n: u32) -> Budget {
+        self.max_degree = n;
+        self
+    }
+
+    /// Most term operations in one computation, weighted by coefficient
+    /// size. Default: 100 000 000.
+    pub fn with_max_work(mut self, n: u64) -> Budget {
+        self.max_work = n;
+        self
+    }
+
+    /// The highest degree allowed in any variable.
+    pub fn max_degree(&self) -> u32 {
+        self.max_degree
+    }
+
+    /// Starts counting a new computation.
+    pub(crate) fn reset_work(&self) {
+        self.work.set(0);
+    }
+
+    /// Charges `units` term operations to the current computation.
+    pub(crate) fn charge(&self, units: usize) -> Result<(), CasError> {
+        let w = self.work.get().saturating_add(units as u64);
+        self.work.set(w);
+        if w > self.max_work {
+            return Err(CasError::TooLarge(format!(
+                "a computation of more than {} term operations",
+                self.max_work
+            )));
+        }
+        Ok(())
     }
 }
 
@@ -410,6 +466,9 @@ impl Poly {
             )));
         }
         check_degrees(self, other, budget)?;
+        // Big coefficients make every product dearer: weigh by their size.
+        let weight = 1 + (self.max_coeff_bits() + other.max_coeff_bits()) / 128;
+        budget.charge(products.saturating_mul(weight as usize))?;
         if other.len() == 1 {
             let (m, c) = &other.terms[0];
             return Ok(self.mul_term(m, c));
@@ -568,12 +627,22 @@ impl Poly {
                 }
             }
             quot.push((qm, qc));
+            budget.charge(d.len())?;
             steps += 1;
             if steps.saturating_mul(d.len()) > budget.max_products {
                 return Err(CasError::TooLarge("a polynomial division".into()));
             }
         }
         Ok(Some(Poly { terms: quot }))
+    }
+
+    /// The size in bits of the largest numerator or denominator.
+    fn max_coeff_bits(&self) -> u64 {
+        self.terms
+            .iter()
+            .map(|(_, c)| c.numer().bits().max(c.denom().bits()))
+            .max()
+            .unwrap_or(0)
     }
 
     /// The positive rational content (gcd of numerators over lcm of denominators).
@@ -732,7 +801,7 @@ pub fn gcd(a: &Poly, b: &Poly, budget: &Budget) -> Result<Poly, CasError> {
         return Ok(a.primitive());
     }
     // Degree bounds of the gcd in every variable, from images modulo a prime.
-    let bounds = modular_degree_bounds(a, b);
+    let bounds = modular_degree_bounds(a, b, budget)?;
     let mut v = a.main_var().max(b.main_var()).expect("non-constant");
     if let Some(bounds) = &bounds {
         if bounds.iter().all(|&(_, d)| d == 0) {
@@ -892,17 +961,16 @@ fn uni_gcd_degree(mut a: Vec<u64>, mut b: Vec<u64>) -> usize {
 /// from images modulo P at pseudo-random points (an image at a point that
 /// keeps both leading coefficients non-zero can only have a gcd of larger or
 /// equal degree). `None` when no usable image was found.
-fn modular_degree_bounds(a: &Poly, b: &Poly) -> Option<Vec<(Var, u32)>> {
-    let ra: Vec<u64> = a
-        .terms()
-        .iter()
-        .map(|(_, c)| q_mod(c))
-        .collect::<Option<_>>()?;
-    let rb: Vec<u64> = b
-        .terms()
-        .iter()
-        .map(|(_, c)| q_mod(c))
-        .collect::<Option<_>>()?;
+fn modular_degree_bounds(
+    a: &Poly,
+    b: &Poly,
+    budget: &Budget,
+) -> Result<Option<Vec<(Var, u32)>>, CasError> {
+    let ra: Option<Vec<u64>> = a.terms().iter().map(|(_, c)| q_mod(c)).collect();
+    let rb: Option<Vec<u64>> = b.terms().iter().map(|(_, c)| q_mod(c)).collect();
+    let (Some(ra), Some(rb)) = (ra, rb) else {
+        return Ok(None);
+    };
     let mut vars = a.vars();
     vars.extend(b.vars());
     vars.sort_unstable();
@@ -910,6 +978,7 @@ fn modular_degree_bounds(a: &Poly, b: &Poly) -> Option<Vec<(Var, u32)>> {
     let mut out = Vec::with_capacity(vars.len());
     'var: for v in vars {
         let (da, db) = (a.degree(v) as usize, b.degree(v) as usize);
+        budget.charge((a.len() + b.len()) * 8 + (da + 1) * (db + 1))?;
         for k in 0..3 {
             let ia = image(a, &ra, v, k);
             let ib = image(b, &rb, v, k);
@@ -919,9 +988,9 @@ fn modular_degree_bounds(a: &Poly, b: &Poly) -> Option<Vec<(Var, u32)>> {
             out.push((v, uni_gcd_degree(ia, ib) as u32));
             continue 'var;
         }
-        return None;
+        return Ok(None);
     }
-    Some(out)
+    Ok(Some(out))
 }
 
 /// The gcd of the coefficients of `p` seen as a polynomial in `v`.

@@ -308,6 +308,17 @@ fn budget_limits_blow_up() {
     assert!(matches!(cas.simplify(e), Err(CasError::TooLarge(_))));
     let e = parse(&mut cas, "1/(x - x)");
     assert_eq!(cas.simplify(e), Err(CasError::DivisionByZero));
+    // Many small steps add up: the work of a whole computation is capped.
+    let sum: Vec<String> = (1..200).map(|i| format!("1/(x + {i})")).collect();
+    let mut small = Cas::new().with_budget(Budget::default().with_max_work(1_000_000));
+    let e = parse(&mut small, &sum.join(" + "));
+    match small.simplify(e) {
+        Err(CasError::TooLarge(what)) => assert!(what.contains("term operations"), "{what}"),
+        other => panic!("expected the work budget to refuse, got {other:?}"),
+    }
+    // The same workspace still works on small expressions afterwards.
+    let e = parse(&mut small, "sin(x)^2 + cos(x)^2");
+    assert_eq!(small.simplify(e).map(|s| small.to_text(s)), Ok("1".to_string()));
 }
 
 #[test]
