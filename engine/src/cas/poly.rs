@@ -18,6 +18,9 @@ use num_traits::{One, Signed, Zero};
 use super::error::CasError;
 use super::num::{self, Q};
 
+/// Largest coefficient, in bits, that a power of a single term may produce.
+const MAX_COEFF_BITS: u64 = 1 << 20;
+
 /// A variable of a polynomial ring: an index into a generator table.
 pub type Var = u32;
 
@@ -499,6 +502,13 @@ impl Poly {
                 return Err(CasError::TooLarge(format!(
                     "a power of degree {}",
                     max_e * n as u64
+                )));
+            }
+            let bits = c.numer().bits().max(c.denom().bits());
+            if bits.saturating_mul(n as u64) > MAX_COEFF_BITS {
+                return Err(CasError::TooLarge(format!(
+                    "a number of about {} digits",
+                    (bits as f64 * n as f64 * std::f64::consts::LOG10_2) as u64
                 )));
             }
             let mono = Mono(m.0.iter().map(|&(v, e)| (v, e * n)).collect());

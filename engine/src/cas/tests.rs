@@ -318,7 +318,10 @@ fn budget_limits_blow_up() {
     }
     // The same workspace still works on small expressions afterwards.
     let e = parse(&mut small, "sin(x)^2 + cos(x)^2");
-    assert_eq!(small.simplify(e).map(|s| small.to_text(s)), Ok("1".to_string()));
+    assert_eq!(
+        small.simplify(e).map(|s| small.to_text(s)),
+        Ok("1".to_string())
+    );
 }
 
 #[test]

@@ -51,7 +51,18 @@ impl ParseError {
         let line = before.matches('\n').count() + 1;
         let line_start = before.rfind('\n').map_or(0, |i| i + 1);
         let column = before[line_start..].chars().count() + 1;
-        let source_line = src[line_start..].lines().next().unwrap_or("").to_string();
+        // Control characters would garble the caret line: show them as `?`.
+        let source_line = src[line_start..]
+            .lines()
+            .next()
+            .unwrap_or("")
+            .chars()
+            .map(|c| match c {
+                '\t' => ' ',
+                c if c.is_control() => '?',
+                c => c,
+            })
+            .collect();
         ParseError {
             message,
             line,
@@ -176,8 +187,8 @@ fn from_pest(src: &str, e: pest::error::Error<Rule>) -> ParseError {
         pest::error::ErrorVariant::CustomError { message } => message.clone(),
     };
     let found = match src[pos..].chars().next() {
-        Some(c) if src[pos..].trim().is_empty() => format!("`{c}`").replace('\n', "end of line"),
-        Some(c) => format!("`{c}`"),
+        Some('\n') => "end of line".to_string(),
+        Some(c) => format!("`{}`", c.escape_debug()),
         None => "end of input".to_string(),
     };
     let message = if src.trim().is_empty() {
