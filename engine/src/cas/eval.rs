@@ -143,7 +143,7 @@ impl Cas {
                     let bs = slot[b.index()];
                     match self.as_num(*p).map(num::to_f64) {
                         Some(x) if x.fract() == 0.0 && x.abs() < 1e9 => Op::Powi(bs, x as i32),
-                        Some(x) if x == 0.5 => Op::Sqrt(bs),
+                        Some(0.5) => Op::Sqrt(bs),
                         _ => Op::Powf(bs, slot[p.index()]),
                     }
                 }

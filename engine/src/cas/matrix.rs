@@ -6,6 +6,9 @@
 //! expression that is identically zero; among the non-zero candidates the
 //! smallest is preferred to keep intermediate expressions small.
 
+// Index loops read like the formulas of linear algebra.
+#![allow(clippy::needless_range_loop)]
+
 use super::error::CasError;
 use super::expr::ExprId;
 use super::normal::RatFunc;

@@ -455,19 +455,18 @@ impl Cas {
                 }
                 acc
             }
-            Node::Pow(b, x) => self.pow_normal_form(e, b, x)?,
-            Node::Func(f, a) => self.func_normal_form(e, f, a)?,
+            Node::Pow(b, x) => self.pow_normal_form(b, x)?,
+            Node::Func(f, a) => self.func_normal_form(f, a)?,
         })
     }
 
-    fn pow_normal_form(&mut self, e: ExprId, b: ExprId, x: ExprId) -> Result<RatFunc, CasError> {
+    fn pow_normal_form(&mut self, b: ExprId, x: ExprId) -> Result<RatFunc, CasError> {
         let Some(q) = self.arena.as_num(x).cloned() else {
             // A symbolic exponent: an opaque kernel of the simplified parts.
             let sb = self.simplify(b)?;
             let sx = self.simplify(x)?;
             let k = self.arena.intern_pow(sb, sx);
             let v = self.gen_for(k, GenKind::Opaque, false);
-            let _ = e;
             return Ok(RatFunc::poly(Poly::var(v)));
         };
         let rb = self.normal_form(b)?;
@@ -529,7 +528,7 @@ impl Cas {
         self.rf_pow(&g, p)
     }
 
-    fn func_normal_form(&mut self, e: ExprId, f: Func, a: ExprId) -> Result<RatFunc, CasError> {
+    fn func_normal_form(&mut self, f: Func, a: ExprId) -> Result<RatFunc, CasError> {
         match f {
             Func::Sin | Func::Cos | Func::Tan | Func::Sec | Func::Csc | Func::Cot => {
                 let (c, s) = self.trig_of(a)?;
@@ -558,7 +557,6 @@ impl Cas {
                     }
                 }
                 let k = self.arena.intern_func(f, sa);
-                let _ = e;
                 let v = self.gen_for(k, GenKind::Opaque, false);
                 Ok(RatFunc::poly(Poly::var(v)))
             }
@@ -844,7 +842,7 @@ impl Cas {
             } else {
                 sin_cos_half
                     .mul(&sin_half_sq.pow((j - 1) / 2, bud)?, bud)?
-                    .mul(&cos_half_sq.pow(a - (j + 1) / 2, bud)?, bud)?
+                    .mul(&cos_half_sq.pow(a - j.div_ceil(2), bud)?, bud)?
             };
             out.extend(pj.mul(&h, bud)?.terms().iter().cloned());
         }

@@ -326,6 +326,11 @@ impl Poly {
         self.terms.len()
     }
 
+    /// Whether there are no terms (the zero polynomial).
+    pub fn is_empty(&self) -> bool {
+        self.terms.is_empty()
+    }
+
     /// Whether this is the zero polynomial.
     pub fn is_zero(&self) -> bool {
         self.terms.is_empty()
@@ -687,28 +692,6 @@ impl Poly {
             g = g.gcd(m);
         }
         g
-    }
-
-    /// Substitutes polynomials for variables (all at once).
-    pub fn substitute(
-        &self,
-        subs: &dyn Fn(Var) -> Option<Poly>,
-        budget: &Budget,
-    ) -> Result<Poly, CasError> {
-        let mut acc = Poly::zero();
-        for (m, c) in &self.terms {
-            let mut term = Poly::constant(c.clone());
-            let mut keep = Vec::new();
-            for &(v, e) in &m.0 {
-                match subs(v) {
-                    Some(p) => term = term.mul(&p.pow(e, budget)?, budget)?,
-                    None => keep.push((v, e)),
-                }
-            }
-            term = term.mul_term(&Mono(keep), &Q::one());
-            acc = acc.add(&term);
-        }
-        Ok(acc)
     }
 }
 

@@ -11,7 +11,7 @@ fn p(terms: &[(i64, &[(Var, u32)])]) -> Poly {
             .iter()
             .map(|(c, m)| {
                 let mut m = m.to_vec();
-                m.sort_by(|a, b| b.0.cmp(&a.0));
+                m.sort_by_key(|&(v, _)| std::cmp::Reverse(v));
                 (Mono(m), q(*c))
             })
             .collect(),
