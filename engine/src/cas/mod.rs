@@ -8,7 +8,7 @@
 //! - [`diff`]: partial and total time derivatives, substitution.
 //! - [`matrix`]: small dense symbolic matrices.
 //! - [`eval`]: evaluation to `f64` and the flat numeric [`Tape`].
-//! - [`print`]: text, LaTeX and Rust printers.
+//! - [`print`](mod@print): text, LaTeX and Rust printers.
 //!
 //! **Invariant:** nothing here does I/O, knows about source spans, or depends
 //! on iteration order of hash maps: the same inputs give the same output.
