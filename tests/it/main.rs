@@ -4,4 +4,5 @@
 mod ast;
 mod canonical;
 mod cas_props;
+mod matrix_props;
 mod parser_fuzz;
