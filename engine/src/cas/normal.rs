@@ -62,7 +62,7 @@ use num_traits::{One, Signed, ToPrimitive, Zero};
 use super::error::CasError;
 use super::expr::{ExprId, Func, Node};
 use super::num::Q;
-use super::poly::{gcd, Mono, Poly, Var};
+use super::poly::{gcd, square_free, Mono, Poly, Var};
 use super::Cas;
 
 /// What a generator of the polynomial ring stands for.
@@ -760,11 +760,11 @@ impl Cas {
             num = num.neg();
             den = den.neg();
         }
-        let n = self.factored_expr(&num);
+        let n = self.factored_expr(&num, false);
         if den.is_one() && sine_powers.is_empty() {
             return Ok(n);
         }
-        let mut d = self.factored_expr(&den);
+        let mut d = self.factored_expr(&den, true);
         for (sv, power) in sine_powers {
             let se = self.gens[sv as usize].expr;
             let sp = self.arena.powi(se, power as i64);
@@ -894,7 +894,7 @@ impl Cas {
     }
 
     /// A polynomial as `coefficient · monomial · (primitive rest)`.
-    fn factored_expr(&mut self, p: &Poly) -> ExprId {
+    fn factored_expr(&mut self, p: &Poly, square_free_parts: bool) -> ExprId {
         if p.is_zero() {
             return self.arena.zero();
         }
@@ -905,6 +905,43 @@ impl Cas {
             .ok()
             .flatten()
             .expect("content divides");
+        // Repeated factors of a denominator are shown as powers,
+        // (1 + cos x)^2 rather than expanded; numerators stay expanded.
+        let factors = if square_free_parts && (2..=SQUARE_FREE_MAX_TERMS).contains(&rest.len()) {
+            square_free(&rest, &self.budget).unwrap_or_default()
+        } else {
+            Vec::new()
+        };
+        if factors.len() > 1 || factors.first().is_some_and(|(_, k)| *k > 1) {
+            // Each factor primitive with a canonical sign; `rest` is their
+            // product times a constant, which goes into the coefficient.
+            let mut fs = Vec::with_capacity(factors.len() + 2);
+            let mut product = Poly::one();
+            for (f, k) in factors {
+                let mut f = f.primitive();
+                if self.prefer_negated(&f, true) {
+                    f = f.neg();
+                }
+                if let Ok(fk) = f
+                    .pow(k, &self.budget)
+                    .and_then(|fk| product.mul(&fk, &self.budget))
+                {
+                    product = fk;
+                }
+                let fe = self.poly_to_expr(&f);
+                fs.push(self.arena.powi(fe, k as i64));
+            }
+            if let (Some((rm, rc)), Some((pm, pc))) = (rest.lead(), product.lead()) {
+                if rm == pm {
+                    c *= rc / pc;
+                    let ce = self.arena.num(c);
+                    let me = self.mono_to_expr(&mc);
+                    fs.push(ce);
+                    fs.push(me);
+                    return self.arena.mul(&fs);
+                }
+            }
+        }
         if rest.len() == 1 || self.prefer_negated(&rest, false) {
             // A single term carries its sign in the coefficient.
             if rest.len() > 1 || rest.terms()[0].1.is_negative() {
@@ -938,6 +975,10 @@ impl Cas {
         self.arena.mul(&fs)
     }
 }
+
+/// Largest polynomial (in terms) whose repeated factors are looked for when
+/// presenting a result.
+const SQUARE_FREE_MAX_TERMS: usize = 400;
 
 /// Removes the gcd of `a` and `b` from both.
 fn cross_cancel(a: &Poly, b: &Poly, bud: &super::poly::Budget) -> Result<(Poly, Poly), CasError> {

@@ -695,6 +695,75 @@ impl Poly {
     }
 }
 
+impl Poly {
+    /// The partial derivative `∂p/∂v`.
+    pub fn derivative(&self, v: Var) -> Poly {
+        let terms = self
+            .terms
+            .iter()
+            .filter_map(|(m, c)| {
+                let (e, rest) = m.split(v);
+                (e > 0).then(|| {
+                    (
+                        rest.mul(&Mono::var(v, e - 1)),
+                        c * Q::from_integer(e.into()),
+                    )
+                })
+            })
+            .collect();
+        Poly::from_terms(terms)
+    }
+}
+
+/// The square-free decomposition `p = const · Π fᵢ^i` of a polynomial, as
+/// the non-constant `(fᵢ, i)` (Yun's algorithm in one variable at a time,
+/// with the content in that variable decomposed recursively).
+pub fn square_free(p: &Poly, budget: &Budget) -> Result<Vec<(Poly, u32)>, CasError> {
+    let mut out: Vec<(Poly, u32)> = Vec::new();
+    square_free_into(&p.primitive(), budget, &mut out)?;
+    // Merge factors of equal multiplicity (from the content and the primitive part).
+    out.sort_by_key(|(_, k)| *k);
+    let mut merged: Vec<(Poly, u32)> = Vec::with_capacity(out.len());
+    for (f, k) in out {
+        match merged.last_mut() {
+            Some((g, j)) if *j == k => *g = g.mul(&f, budget)?,
+            _ => merged.push((f, k)),
+        }
+    }
+    Ok(merged)
+}
+
+fn square_free_into(p: &Poly, budget: &Budget, out: &mut Vec<(Poly, u32)>) -> Result<(), CasError> {
+    if p.as_constant().is_some() {
+        return Ok(());
+    }
+    let Some(v) = p.main_var() else {
+        return Ok(());
+    };
+    let cont = content_in(p, v, budget)?;
+    square_free_into(&cont, budget, out)?;
+    let pp = p.div_exact(&cont, budget)?.expect("content divides");
+    // Yun: a0 = gcd(p, p'), b = p/a0, d = p'/a0 - b'.
+    let dp = pp.derivative(v);
+    let a0 = gcd(&pp, &dp, budget)?;
+    let mut b = pp.div_exact(&a0, budget)?.expect("gcd divides");
+    let c = dp.div_exact(&a0, budget)?.expect("gcd divides");
+    let mut d = c.sub(&b.derivative(v));
+    let mut i = 1;
+    while b.as_constant().is_none() {
+        let a = gcd(&b, &d, budget)?;
+        let nb = b.div_exact(&a, budget)?.expect("gcd divides");
+        let nc = d.div_exact(&a, budget)?.expect("gcd divides");
+        d = nc.sub(&nb.derivative(v));
+        if a.as_constant().is_none() {
+            out.push((a.primitive(), i));
+        }
+        b = nb;
+        i += 1;
+    }
+    Ok(())
+}
+
 /// An upper bound on the number of terms of `p^n`: the smaller of the
 /// multinomial count `C(t + n - 1, n)` and the dense count `Π (n·deg_v + 1)`.
 fn expansion_bound(p: &Poly, n: u32) -> f64 {
