@@ -133,6 +133,37 @@ impl Arena {
     }
 }
 
+impl Arena {
+    /// The exact structure as an s-expression, for tests and debugging:
+    /// `(+ (* 2 x) (^ y -1) (sin theta))`; numbers print as rationals.
+    pub fn to_sexpr(&self, e: ExprId) -> String {
+        let mut s = String::new();
+        self.sexpr_into(e, &mut s);
+        s
+    }
+
+    fn sexpr_into(&self, e: ExprId, out: &mut String) {
+        let list = |out: &mut String, head: &str, xs: &[ExprId]| {
+            out.push('(');
+            out.push_str(head);
+            for &x in xs {
+                out.push(' ');
+                self.sexpr_into(x, out);
+            }
+            out.push(')');
+        };
+        match self.node(e) {
+            Node::Num(q) => write!(out, "{q}").unwrap(),
+            Node::Pi => out.push_str("pi"),
+            Node::Sym(s) => write!(out, "{s}").unwrap(),
+            Node::Add(xs) => list(out, "+", xs),
+            Node::Mul(xs) => list(out, "*", xs),
+            Node::Pow(b, k) => list(out, "^", &[*b, *k]),
+            Node::Func(f, x) => list(out, f.name(), &[*x]),
+        }
+    }
+}
+
 /// The default Rust name of a symbol: `x'` is `x_dot`, `x''` is `x_ddot`.
 pub fn rust_symbol(s: &Symbol) -> String {
     match s.primes {

@@ -371,3 +371,10 @@ fn tree_size_measures_the_printed_form() {
     assert!(cas.dag_size(&[s]) < 2_000);
     assert!(cas.tree_size(s) > 1 << 40);
 }
+
+#[test]
+fn s_expressions_show_the_structure() {
+    let mut cas = Cas::new();
+    let e = parse(&mut cas, "x - 2*y/z + sin(theta)^2 + 1/2");
+    insta::assert_snapshot!(cas.to_sexpr(e), @"(+ x (* -2 y (^ z -1)) (^ (sin theta) 2) 1/2)");
+}
