@@ -10,7 +10,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::error::CasError;
-use super::expr::ExprId;
+use super::expr::{ExprId, Symbol};
 use super::normal::RatFunc;
 use super::Cas;
 
@@ -56,6 +56,36 @@ impl Matrix {
             m.set(i, i, one);
         }
         m
+    }
+
+    /// The Jacobian `∂fᵢ/∂xⱼ` of expressions with respect to symbols, in
+    /// canonical form.
+    pub fn jacobian(cas: &mut Cas, fs: &[ExprId], xs: &[Symbol]) -> Result<Matrix, CasError> {
+        let mut data = Vec::with_capacity(fs.len() * xs.len());
+        for &f in fs {
+            for x in xs {
+                let d = cas.diff(f, x);
+                data.push(cas.simplify(d)?);
+            }
+        }
+        Ok(Matrix::new(fs.len(), xs.len(), data))
+    }
+
+    /// The Hessian `∂²f/∂xᵢ∂xⱼ` (symmetric), in canonical form: the locked
+    /// inertia is the Hessian of the reduced Lagrangian in the body velocities.
+    pub fn hessian(cas: &mut Cas, f: ExprId, xs: &[Symbol]) -> Result<Matrix, CasError> {
+        let n = xs.len();
+        let grad: Vec<ExprId> = xs.iter().map(|x| cas.diff(f, x)).collect();
+        let mut m = Matrix::zeros(cas, n, n);
+        for i in 0..n {
+            for j in i..n {
+                let d = cas.diff(grad[i], &xs[j]);
+                let s = cas.simplify(d)?;
+                m.set(i, j, s);
+                m.set(j, i, s);
+            }
+        }
+        Ok(m)
     }
 
     /// The number of rows.

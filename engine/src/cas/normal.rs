@@ -60,7 +60,7 @@ use num_integer::Integer;
 use num_traits::{One, Signed, ToPrimitive, Zero};
 
 use super::error::CasError;
-use super::expr::{ExprId, Func, Node};
+use super::expr::{ExprId, Func, Node, Symbol};
 use super::num::Q;
 use super::poly::{gcd, square_free, Mono, Poly, Var};
 use super::Cas;
@@ -993,4 +993,86 @@ fn cross_cancel(a: &Poly, b: &Poly, bud: &super::poly::Budget) -> Result<(Poly, 
         a.div_exact(&g, bud)?.expect("gcd divides"),
         b.div_exact(&g, bud)?.expect("gcd divides"),
     ))
+}
+
+/// # Polynomial structure in chosen symbols
+impl Cas {
+    /// The total degree of `e` as a polynomial in `syms` (with coefficients
+    /// rational in everything else), or `None` when `e` is not polynomial in
+    /// them (a symbol in a denominator, or inside `sin`, `sqrt`, …).
+    ///
+    /// This is how a constraint is checked to be linear in velocities.
+    pub fn degree_in(&mut self, e: ExprId, syms: &[Symbol]) -> Result<Option<u32>, CasError> {
+        let rf = self.normal_form(e)?;
+        let Some(vars) = self.polynomial_vars(&rf, syms) else {
+            return Ok(None);
+        };
+        Ok(Some(
+            rf.num
+                .terms()
+                .iter()
+                .map(|(m, _)| vars.iter().map(|&v| m.degree(v)).sum::<u32>())
+                .max()
+                .unwrap_or(0),
+        ))
+    }
+
+    /// Splits an expression that is linear in `syms` as `Σ aᵢ symᵢ + b`,
+    /// returning the canonical `aᵢ` and `b`; `None` when it is not linear
+    /// (see [`Cas::degree_in`]).
+    pub fn linear_coefficients(
+        &mut self,
+        e: ExprId,
+        syms: &[Symbol],
+    ) -> Result<Option<(Vec<ExprId>, ExprId)>, CasError> {
+        let rf = (*self.normal_form(e)?).clone();
+        let Some(vars) = self.polynomial_vars(&rf, syms) else {
+            return Ok(None);
+        };
+        let mut parts: Vec<Vec<(Mono, Q)>> = vec![Vec::new(); syms.len() + 1];
+        for (m, c) in rf.num.terms() {
+            let hits: Vec<usize> = (0..syms.len())
+                .filter(|&i| vars.get(i).is_some_and(|&v| m.degree(v) > 0))
+                .collect();
+            match hits.as_slice() {
+                [] => parts[syms.len()].push((m.clone(), c.clone())),
+                [i] if m.degree(vars[*i]) == 1 => {
+                    let (_, rest) = m.split(vars[*i]);
+                    parts[*i].push((rest, c.clone()));
+                }
+                _ => return Ok(None),
+            }
+        }
+        let mut out = Vec::with_capacity(parts.len());
+        for p in parts {
+            let part = self.cancel(Poly::from_terms(p), rf.den.clone())?;
+            out.push(self.rf_to_expr(&part)?);
+        }
+        let b = out.pop().expect("constant part");
+        Ok(Some((out, b)))
+    }
+
+    /// The generator of each symbol (a fresh one for symbols that do not
+    /// occur), or `None` if `rf` is not polynomial in the symbols.
+    fn polynomial_vars(&mut self, rf: &RatFunc, syms: &[Symbol]) -> Option<Vec<Var>> {
+        let mut vars = Vec::with_capacity(syms.len());
+        for s in syms {
+            let id = self.arena.symbol(s.clone());
+            vars.push(self.gen_for(id, GenKind::Atom, true));
+        }
+        if rf.den.vars().iter().any(|v| vars.contains(v)) {
+            return None;
+        }
+        // Kernels (sin, exp, roots, …) must not depend on the symbols.
+        for v in rf.num.vars().into_iter().chain(rf.den.vars()) {
+            if vars.contains(&v) {
+                continue;
+            }
+            let g = self.gens[v as usize].expr;
+            if self.free_symbols(g).iter().any(|s| syms.contains(s)) {
+                return None;
+            }
+        }
+        Some(vars)
+    }
 }

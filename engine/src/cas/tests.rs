@@ -378,3 +378,56 @@ fn s_expressions_show_the_structure() {
     let e = parse(&mut cas, "x - 2*y/z + sin(theta)^2 + 1/2");
     insta::assert_snapshot!(cas.to_sexpr(e), @"(+ x (* -2 y (^ z -1)) (^ (sin theta) 2) 1/2)");
 }
+
+#[test]
+fn degree_and_linear_coefficients_in_velocities() {
+    let mut cas = Cas::new();
+    let vels: Vec<Symbol> = ["x", "y", "theta"]
+        .iter()
+        .map(|n| Symbol::new(n, 1))
+        .collect();
+    let knife = parse(&mut cas, "x'*sin(theta) - y'*cos(theta)");
+    assert_eq!(cas.degree_in(knife, &vels).unwrap(), Some(1));
+    let (a, b) = cas.linear_coefficients(knife, &vels).unwrap().unwrap();
+    let texts: Vec<String> = a.iter().map(|&e| cas.to_text(e)).collect();
+    assert_eq!(texts, ["sin(theta)", "-cos(theta)", "0"]);
+    assert_eq!(cas.to_text(b), "0");
+    let affine = parse(&mut cas, "(x' + 2*l*theta')/m + u");
+    let (a, b) = cas.linear_coefficients(affine, &vels).unwrap().unwrap();
+    let texts: Vec<String> = a.iter().map(|&e| cas.to_text(e)).collect();
+    assert_eq!(texts, ["1/m", "0", "2*l/m"]);
+    assert_eq!(cas.to_text(b), "u");
+    for (src, want) in [
+        ("1/2*m*(x'^2 + y'^2)", Some(2)),
+        ("m*g*y", Some(0)),
+        ("x'/y'", None),
+        ("sin(x')", None),
+        ("sqrt(x'^2 + 1)", None),
+    ] {
+        let e = parse(&mut cas, src);
+        assert_eq!(cas.degree_in(e, &vels).unwrap(), want, "{src}");
+    }
+    let quadratic = parse(&mut cas, "x'^2 + x'");
+    assert_eq!(cas.linear_coefficients(quadratic, &vels).unwrap(), None);
+}
+
+#[test]
+fn jacobian_and_hessian() {
+    let mut cas = Cas::new();
+    let l = parse(
+        &mut cas,
+        "1/2*m*((x' - l*sin(theta)*theta')^2 + (y' + l*cos(theta)*theta')^2) + 1/2*J_J*theta'^2 + 1/2*J_B*(theta' + phi')^2",
+    );
+    let vels: Vec<Symbol> = ["x", "y", "theta", "phi"]
+        .iter()
+        .map(|n| Symbol::new(n, 1))
+        .collect();
+    let h = Matrix::hessian(&mut cas, l, &vels).unwrap();
+    insta::assert_snapshot!(h.to_text(&cas), @"[[m, 0, -l*m*sin(theta), 0], [0, m, l*m*cos(theta), 0], [-l*m*sin(theta), l*m*cos(theta), J_B + J_J + l^2*m, J_B], [0, 0, J_B, J_B]]");
+    let f = ["x*cos(theta)", "x*sin(theta)"].map(|s| parse_expr(&mut cas, s).unwrap());
+    let xs = [Symbol::new("x", 0), Symbol::new("theta", 0)];
+    let j = Matrix::jacobian(&mut cas, &f, &xs).unwrap();
+    insta::assert_snapshot!(j.to_text(&cas), @"[[cos(theta), -x*sin(theta)], [sin(theta), x*cos(theta)]]");
+    let det = j.det(&mut cas).unwrap();
+    assert_eq!(cas.to_text(det), "x");
+}
