@@ -19,6 +19,14 @@ const THREE_LINK: &str = "1/2*m1*((l1/2*sin(q1)*q1')^2 + (l1/2*cos(q1)*q1')^2) \
  + (l1*cos(q1)*q1' + l2*cos(q1 + q2)*(q1' + q2') + l3/2*cos(q1 + q2 + q3)*(q1' + q2' + q3'))^2) \
  + 1/2*J1*q1'^2 + 1/2*J2*(q1' + q2')^2 + 1/2*J3*(q1' + q2' + q3')^2";
 
+/// A floating three-link chain: base position (x, y), absolute heading q1
+/// and joint angles q2, q3 (five degrees of freedom, like the unreduced
+/// systems the reduction is checked against).
+const FLOATING_CHAIN: &str = "1/2*m1*(x'^2 + y'^2) + 1/2*J1*q1'^2 \
+ + 1/2*m2*((x' - l1*sin(q1)*q1' - l2/2*sin(q1 + q2)*(q1' + q2'))^2 + (y' + l1*cos(q1)*q1' + l2/2*cos(q1 + q2)*(q1' + q2'))^2) + 1/2*J2*(q1' + q2')^2 \
+ + 1/2*m3*((x' - l1*sin(q1)*q1' - l2*sin(q1 + q2)*(q1' + q2') - l3/2*sin(q1 + q2 + q3)*(q1' + q2' + q3'))^2 \
+ + (y' + l1*cos(q1)*q1' + l2*cos(q1 + q2)*(q1' + q2') + l3/2*cos(q1 + q2 + q3)*(q1' + q2' + q3'))^2) + 1/2*J3*(q1' + q2' + q3')^2";
+
 /// The Chaplygin beanie's Lagrangian (THEORY.md), written in SE(2) coordinates.
 const BEANIE: &str = "1/2*m*((x' - l*sin(theta)*theta')^2 + (y' + l*cos(theta)*theta')^2) \
  + 1/2*J_J*theta'^2 + 1/2*J_B*(theta' + phi')^2";
@@ -135,6 +143,32 @@ fn main() {
             )
         },
     ));
+
+    reports.push(bench(
+        "floating chain: 5×5 mass matrix determinant",
+        2,
+        || {
+            let mut cas = Cas::new();
+            let t = parse_expr(&mut cas, FLOATING_CHAIN).unwrap();
+            let m = Matrix::hessian(&mut cas, t, &vels(&["x", "y", "q1", "q2", "q3"])).unwrap();
+            let d = m.det(&mut cas).unwrap();
+            (
+                cas.len(),
+                format!("{} DAG nodes in det", cas.dag_size(&[d])),
+            )
+        },
+    ));
+
+    reports.push(bench("floating chain: 5×5 mass matrix inverse", 2, || {
+        let mut cas = Cas::new();
+        let t = parse_expr(&mut cas, FLOATING_CHAIN).unwrap();
+        let m = Matrix::hessian(&mut cas, t, &vels(&["x", "y", "q1", "q2", "q3"])).unwrap();
+        let inv = m.inverse(&mut cas).unwrap();
+        (
+            cas.len(),
+            format!("{} DAG nodes in the entries", dag(&cas, &inv)),
+        )
+    }));
 
     reports.push(bench(
         "compile and run the inverse as a tape (1000 evals)",

@@ -12,6 +12,7 @@
 use super::error::CasError;
 use super::expr::{ExprId, Symbol};
 use super::normal::RatFunc;
+use super::poly::{gcd, Poly};
 use super::Cas;
 
 /// A dense `rows × cols` matrix of expressions, row-major.
@@ -25,7 +26,7 @@ pub struct Matrix {
 type RfMat = Vec<Vec<RatFunc>>;
 
 /// Largest size inverted through the adjugate rather than by elimination.
-const ADJUGATE_MAX: usize = 4;
+const ADJUGATE_MAX: usize = 6;
 
 impl Matrix {
     /// A matrix from row-major entries.
@@ -230,37 +231,57 @@ impl Matrix {
 
     /// The determinant, by fraction-free (Bareiss) elimination.
     pub fn det(&self, cas: &mut Cas) -> Result<ExprId, CasError> {
+        let d = self.det_rf(cas)?;
+        cas.rf_to_expr(&d)
+    }
+
+    /// The determinant in normal form.
+    ///
+    /// Each row is brought to a common denominator, so elimination runs on
+    /// polynomials: Bareiss's divisions are exact there and need no gcd,
+    /// and one cancellation at the end gives the normal form.
+    fn det_rf(&self, cas: &mut Cas) -> Result<RatFunc, CasError> {
         self.require_square("determinant")?;
         let n = self.rows;
         if n == 0 {
-            return Ok(cas.one());
+            return Ok(RatFunc::constant(super::Q::from_integer(1.into())));
         }
-        let mut m = self.to_rf(cas)?;
-        let mut sign = false;
-        let mut prev = RatFunc::constant(super::Q::from_integer(1.into()));
-        for k in 0..n - 1 {
-            let Some(p) = pick_pivot(cas, &m, k, k) else {
-                return Ok(cas.zero());
-            };
-            if p != k {
-                m.swap(p, k);
-                sign = !sign;
-            }
-            for i in k + 1..n {
-                for j in k + 1..n {
-                    let a = cas.rf_mul(&m[i][j], &m[k][k])?;
-                    let b = cas.rf_mul(&m[i][k], &m[k][j])?;
-                    let d = cas.rf_add(&a, &cas.rf_neg(&b))?;
-                    m[i][j] = cas.rf_div(&d, &prev)?;
+        // Trigonometric polynomial entries (mass matrices): eliminate in the
+        // free ring of sines and cosines, then normalise the result once.
+        let simplified = self.simplify(cas)?;
+        let free: Option<Vec<Poly>> = simplified.data.iter().map(|&e| cas.free_poly(e)).collect();
+        if let Some(free) = free {
+            let bud = cas.budget.clone();
+            let rows: Vec<Vec<Poly>> = free.chunks(n).map(<[Poly]>::to_vec).collect();
+            let d = bareiss(rows, &bud)?;
+            let e = cas.poly_to_expr(&d);
+            return Ok((*cas.normal_form(e)?).clone());
+        }
+        let m = self.to_rf(cas)?;
+        let bud = cas.budget.clone();
+        // Clear denominators row by row.
+        let mut scale = Poly::one();
+        let mut p: Vec<Vec<Poly>> = Vec::with_capacity(n);
+        for row in &m {
+            let mut l = Poly::one();
+            for x in row {
+                if !x.den.is_one() {
+                    let g = gcd(&l, &x.den, &bud)?;
+                    let q = x.den.div_exact(&g, &bud)?.expect("gcd divides");
+                    l = l.mul(&q, &bud)?;
                 }
             }
-            prev = m[k][k].clone();
+            let mut prow = Vec::with_capacity(n);
+            for x in row {
+                let f = l.div_exact(&x.den, &bud)?.expect("lcm is a multiple");
+                prow.push(x.num.mul(&f, &bud)?);
+            }
+            scale = scale.mul(&l, &bud)?;
+            p.push(prow);
         }
-        let mut d = m[n - 1][n - 1].clone();
-        if sign {
-            d = cas.rf_neg(&d);
-        }
-        cas.rf_to_expr(&d)
+        let d = bareiss(p, &bud)?;
+        let (d, _) = cas.reduce(d)?;
+        cas.cancel(d, scale)
     }
 
     /// Reduced row echelon form, in normal form, with the pivot columns.
@@ -323,7 +344,7 @@ impl Matrix {
         Ok(basis)
     }
 
-    /// The inverse: through the adjugate up to 4×4, by Gauss–Jordan
+    /// The inverse: through the adjugate up to 6×6, by Gauss–Jordan
     /// elimination beyond; [`CasError::Singular`] if the matrix is not
     /// invertible.
     pub fn inverse(&self, cas: &mut Cas) -> Result<Matrix, CasError> {
@@ -341,8 +362,7 @@ impl Matrix {
     /// elimination, which fills every entry with nested fractions.
     fn adjugate_inverse(&self, cas: &mut Cas) -> Result<Matrix, CasError> {
         let n = self.rows;
-        let det = self.det(cas)?;
-        let rdet = (*cas.normal_form(det)?).clone();
+        let rdet = self.det_rf(cas)?;
         if rdet.is_zero() || (!cas.rf_is_exact(&rdet) && cas.rf_numerically_zero(&rdet)) {
             return Err(CasError::Singular);
         }
@@ -351,9 +371,7 @@ impl Matrix {
         for (i, row) in out.iter_mut().enumerate() {
             for j in 0..n {
                 // inv[i][j] = (-1)^(i+j) det(minor without row j, column i) / det
-                let minor = self.minor(j, i);
-                let m = minor.det(cas)?;
-                let rm = (*cas.normal_form(m)?).clone();
+                let rm = self.minor(j, i).det_rf(cas)?;
                 let mut e = cas.rf_mul(&rm, &inv_det)?;
                 if (i + j) % 2 == 1 {
                     e = cas.rf_neg(&e);
@@ -418,6 +436,41 @@ impl Matrix {
             .collect();
         format!("[{}]", rows.join(", "))
     }
+}
+
+/// The determinant of a polynomial matrix by Bareiss's fraction-free
+/// elimination (every division exact).
+fn bareiss(mut p: Vec<Vec<Poly>>, bud: &super::poly::Budget) -> Result<Poly, CasError> {
+    let n = p.len();
+    let mut negate = false;
+    let mut prev = Poly::one();
+    for k in 0..n - 1 {
+        // The smallest non-zero pivot keeps the products small.
+        let Some(piv) = (k..n)
+            .filter(|&i| !p[i][k].is_zero())
+            .min_by_key(|&i| p[i][k].len())
+        else {
+            return Ok(Poly::zero());
+        };
+        if piv != k {
+            p.swap(piv, k);
+            negate = !negate;
+        }
+        for i in k + 1..n {
+            for j in k + 1..n {
+                let a = p[i][j].mul(&p[k][k], bud)?;
+                let b = p[i][k].mul(&p[k][j], bud)?;
+                p[i][j] = a
+                    .sub(&b)
+                    .div_exact(&prev, bud)?
+                    .expect("Bareiss divisions are exact");
+            }
+            p[i][k] = Poly::zero();
+        }
+        prev = p[k][k].clone();
+    }
+    let d = p[n - 1][n - 1].clone();
+    Ok(if negate { d.neg() } else { d })
 }
 
 /// The row (from `from` on) with the smallest non-zero entry in column `c`.

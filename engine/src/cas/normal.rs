@@ -196,7 +196,7 @@ impl Cas {
 
     /// Rewrites `p` with every relation of a root applied (`g^k → radicand`).
     /// Returns whether anything changed.
-    fn reduce(&self, p: Poly) -> Result<(Poly, bool), CasError> {
+    pub(crate) fn reduce(&self, p: Poly) -> Result<(Poly, bool), CasError> {
         let reducible = |m: &Mono| {
             m.0.iter().any(|&(v, e)| match &self.gens[v as usize].kind {
                 GenKind::Root { index, .. } => e >= *index,
@@ -243,7 +243,7 @@ impl Cas {
 
     /// Divides out the gcd of numerator and denominator and normalises the
     /// denominator to be primitive with a positive leading coefficient.
-    fn cancel(&self, num: Poly, den: Poly) -> Result<RatFunc, CasError> {
+    pub(crate) fn cancel(&self, num: Poly, den: Poly) -> Result<RatFunc, CasError> {
         if den.is_zero() {
             return Err(CasError::DivisionByZero);
         }
@@ -433,19 +433,22 @@ impl Cas {
                 RatFunc::poly(Poly::var(v))
             }
             Node::Add(xs) => {
-                // Polynomial terms are summed in one pass; fractions pairwise.
-                let mut poly_terms: Vec<(Mono, Q)> = Vec::new();
-                let mut acc = RatFunc::constant(Q::zero());
+                // Terms over the same denominator are summed in one pass (in
+                // the tan(a/2) form many share one), then the groups are put
+                // over their lcm and cancelled once.
+                let mut groups: Vec<(Poly, Vec<(Mono, Q)>)> = Vec::new();
                 for x in xs.iter() {
                     let r = self.normal_form(*x)?;
-                    if r.den.is_one() {
-                        poly_terms.extend(r.num.terms().iter().cloned());
-                    } else {
-                        acc = self.rf_add(&acc, &r)?;
+                    match groups.iter_mut().find(|(d, _)| *d == r.den) {
+                        Some((_, terms)) => terms.extend(r.num.terms().iter().cloned()),
+                        None => groups.push((r.den.clone(), r.num.terms().to_vec())),
                     }
                 }
-                let p = RatFunc::poly(Poly::from_terms(poly_terms));
-                self.rf_add(&acc, &p)?
+                let groups: Vec<(Poly, Poly)> = groups
+                    .into_iter()
+                    .map(|(d, t)| (d, Poly::from_terms(t)))
+                    .collect();
+                self.sum_over_lcm(groups)?
             }
             Node::Mul(xs) => {
                 let mut acc = RatFunc::constant(Q::one());
@@ -458,6 +461,52 @@ impl Cas {
             Node::Pow(b, x) => self.pow_normal_form(b, x)?,
             Node::Func(f, a) => self.func_normal_form(f, a)?,
         })
+    }
+
+    /// `Σ numᵢ/denᵢ` over the lcm of the denominators, cancelled once.
+    fn sum_over_lcm(&self, groups: Vec<(Poly, Poly)>) -> Result<RatFunc, CasError> {
+        let bud = &self.budget;
+        if groups.len() > LCM_SUM_MAX_GROUPS {
+            // Many unrelated denominators: pairwise sums cancel as they go,
+            // which keeps the numerators from growing with every factor.
+            let mut acc = RatFunc::constant(Q::zero());
+            for (d, n) in groups {
+                let r = if d.is_one() {
+                    RatFunc::poly(n)
+                } else {
+                    self.cancel(n, d)?
+                };
+                acc = self.rf_add(&acc, &r)?;
+            }
+            return Ok(acc);
+        }
+        if groups.len() == 1 {
+            let (d, n) = groups.into_iter().next().expect("one group");
+            return if d.is_one() {
+                Ok(RatFunc::poly(n))
+            } else {
+                self.cancel(n, d)
+            };
+        }
+        let mut lcm = Poly::one();
+        for (d, _) in &groups {
+            if d.is_one() {
+                continue;
+            }
+            let g = gcd(&lcm, d, bud)?;
+            lcm = lcm.mul(&d.div_exact(&g, bud)?.expect("gcd divides"), bud)?;
+        }
+        let mut terms: Vec<(Mono, Q)> = Vec::new();
+        for (d, n) in &groups {
+            let f = lcm.div_exact(d, bud)?.expect("lcm is a multiple");
+            terms.extend(n.mul(&f, bud)?.terms().iter().cloned());
+        }
+        let num = Poly::from_terms(terms);
+        if lcm.is_one() {
+            Ok(RatFunc::poly(num))
+        } else {
+            self.cancel(num, lcm)
+        }
     }
 
     fn pow_normal_form(&mut self, b: ExprId, x: ExprId) -> Result<RatFunc, CasError> {
@@ -976,6 +1025,9 @@ impl Cas {
     }
 }
 
+/// Most distinct denominators a sum puts over their lcm at once.
+const LCM_SUM_MAX_GROUPS: usize = 16;
+
 /// Largest polynomial (in terms) whose repeated factors are looked for when
 /// presenting a result.
 const SQUARE_FREE_MAX_TERMS: usize = 400;
@@ -1074,5 +1126,64 @@ impl Cas {
             }
         }
         Some(vars)
+    }
+}
+
+/// # The free view of trigonometric polynomials
+impl Cas {
+    /// `e` as a polynomial in which `sin a` and `cos a` of symbols are
+    /// independent variables (no relation applied), or `None` if `e` is not
+    /// such a polynomial. Determinants are computed in this free ring: the
+    /// determinant is a polynomial identity, so it commutes with applying
+    /// `sin² + cos² = 1` afterwards, and the free ring's degrees are half
+    /// those of the `tan(a/2)` representation.
+    pub(crate) fn free_poly(&mut self, e: ExprId) -> Option<Poly> {
+        let mut memo = std::collections::HashMap::new();
+        self.free_poly_rec(e, &mut memo)
+    }
+
+    fn free_poly_rec(
+        &mut self,
+        e: ExprId,
+        memo: &mut std::collections::HashMap<ExprId, Poly>,
+    ) -> Option<Poly> {
+        if let Some(p) = memo.get(&e) {
+            return Some(p.clone());
+        }
+        let bud = self.budget.clone();
+        let p = match self.arena.node(e).clone() {
+            Node::Num(q) => Poly::constant(q),
+            Node::Pi | Node::Sym(_) => Poly::var(self.gen_for(e, GenKind::Atom, true)),
+            Node::Add(xs) => {
+                let mut terms = Vec::new();
+                for x in xs.iter() {
+                    terms.extend(self.free_poly_rec(*x, memo)?.terms().iter().cloned());
+                }
+                Poly::from_terms(terms)
+            }
+            Node::Mul(xs) => {
+                let mut acc = Poly::one();
+                for x in xs.iter() {
+                    let f = self.free_poly_rec(*x, memo)?;
+                    acc = acc.mul(&f, &bud).ok()?;
+                }
+                acc
+            }
+            Node::Pow(b, k) => {
+                let n = self.arena.as_num(k)?;
+                if !n.is_integer() || n.is_negative() {
+                    return None;
+                }
+                let n = n.to_integer().to_u32()?;
+                self.free_poly_rec(b, memo)?.pow(n, &bud).ok()?
+            }
+            Node::Func(f @ (Func::Sin | Func::Cos), a) if self.arena.as_symbol(a).is_some() => {
+                let (c, s) = self.cos_sin(a);
+                Poly::var(if f == Func::Sin { s } else { c })
+            }
+            Node::Func(..) => return None,
+        };
+        memo.insert(e, p.clone());
+        Some(p)
     }
 }

@@ -309,8 +309,8 @@ fn budget_limits_blow_up() {
     let e = parse(&mut cas, "1/(x - x)");
     assert_eq!(cas.simplify(e), Err(CasError::DivisionByZero));
     // Many small steps add up: the work of a whole computation is capped.
-    let sum: Vec<String> = (1..200).map(|i| format!("1/(x + {i})")).collect();
-    let mut small = Cas::new().with_budget(Budget::default().with_max_work(1_000_000));
+    let sum: Vec<String> = (1..300).map(|i| format!("1/(x + {i})")).collect();
+    let mut small = Cas::new().with_budget(Budget::default().with_max_work(300_000));
     let e = parse(&mut small, &sum.join(" + "));
     match small.simplify(e) {
         Err(CasError::TooLarge(what)) => assert!(what.contains("term operations"), "{what}"),
