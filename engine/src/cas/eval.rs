@@ -212,6 +212,11 @@ impl Tape {
 
     /// Evaluates the tape: `inputs` in the order given to [`Cas::compile`],
     /// results written to `out`; `regs` comes from [`Tape::registers`].
+    ///
+    /// # Panics
+    ///
+    /// If `inputs`, `regs` or `out` have the wrong length (a programming
+    /// error, not a property of the data).
     pub fn eval_into(&self, inputs: &[f64], regs: &mut [f64], out: &mut [f64]) {
         assert_eq!(inputs.len(), self.n_inputs, "wrong number of tape inputs");
         assert_eq!(

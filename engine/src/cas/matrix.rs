@@ -30,12 +30,20 @@ const ADJUGATE_MAX: usize = 6;
 
 impl Matrix {
     /// A matrix from row-major entries.
+    ///
+    /// # Panics
+    ///
+    /// If `data` does not hold `rows * cols` entries.
     pub fn new(rows: usize, cols: usize, data: Vec<ExprId>) -> Matrix {
         assert_eq!(data.len(), rows * cols, "matrix data has the wrong length");
         Matrix { rows, cols, data }
     }
 
-    /// A matrix from its rows (all of the same length).
+    /// A matrix from its rows.
+    ///
+    /// # Panics
+    ///
+    /// If the rows differ in length.
     pub fn from_rows(rows: Vec<Vec<ExprId>>) -> Matrix {
         let r = rows.len();
         let c = rows.first().map_or(0, Vec::len);
