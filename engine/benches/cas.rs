@@ -7,7 +7,7 @@
 
 use std::time::{Duration, Instant};
 
-use routh::cas::{Cas, ExprId, Matrix, Symbol};
+use routh::cas::{Cas, Matrix, Symbol};
 use routh::syntax::parse_expr;
 
 /// Kinetic energy of a planar three-link chain with relative joint angles
@@ -54,18 +54,12 @@ fn bench(name: &'static str, runs: usize, mut f: impl FnMut() -> (usize, String)
     }
 }
 
-/// The mass matrix `∂²T/∂q̇ᵢ∂q̇ⱼ`, simplified.
-fn mass_matrix(cas: &mut Cas, t: ExprId, vels: &[Symbol]) -> Matrix {
-    let n = vels.len();
-    let mut data = Vec::with_capacity(n * n);
-    for vi in vels {
-        let di = cas.diff(t, vi);
-        for vj in vels {
-            let dij = cas.diff(di, vj);
-            data.push(cas.simplify(dij).expect("mass matrix entry"));
-        }
-    }
-    Matrix::new(n, n, data)
+/// A fresh workspace holding the mass matrix `∂²T/∂q̇ᵢ∂q̇ⱼ` of a Lagrangian.
+fn setup(src: &str, names: &[&str]) -> (Cas, Matrix) {
+    let mut cas = Cas::new();
+    let t = parse_expr(&mut cas, src).unwrap();
+    let m = Matrix::hessian(&mut cas, t, &vels(names)).unwrap();
+    (cas, m)
 }
 
 fn vels(names: &[&str]) -> Vec<Symbol> {
@@ -94,9 +88,7 @@ fn main() {
         "differentiate into the 3×3 mass matrix",
         runs,
         || {
-            let mut cas = Cas::new();
-            let t = parse_expr(&mut cas, THREE_LINK).unwrap();
-            let m = mass_matrix(&mut cas, t, &vels(&["q1", "q2", "q3"]));
+            let (cas, m) = setup(THREE_LINK, &["q1", "q2", "q3"]);
             (
                 cas.len(),
                 format!("{} DAG nodes in the entries", dag(&cas, &m)),
@@ -105,9 +97,7 @@ fn main() {
     ));
 
     reports.push(bench("determinant of the 3×3 mass matrix", runs, || {
-        let mut cas = Cas::new();
-        let t = parse_expr(&mut cas, THREE_LINK).unwrap();
-        let m = mass_matrix(&mut cas, t, &vels(&["q1", "q2", "q3"]));
+        let (mut cas, m) = setup(THREE_LINK, &["q1", "q2", "q3"]);
         let d = m.det(&mut cas).unwrap();
         (
             cas.len(),
@@ -116,9 +106,7 @@ fn main() {
     }));
 
     reports.push(bench("inverse of the 3×3 mass matrix", runs, || {
-        let mut cas = Cas::new();
-        let t = parse_expr(&mut cas, THREE_LINK).unwrap();
-        let m = mass_matrix(&mut cas, t, &vels(&["q1", "q2", "q3"]));
+        let (mut cas, m) = setup(THREE_LINK, &["q1", "q2", "q3"]);
         let inv = m.inverse(&mut cas).unwrap();
         // Check it: M · M⁻¹ = I.
         let id = Matrix::identity(&mut cas, 3);
@@ -133,9 +121,7 @@ fn main() {
         "beanie: mass matrix and inverse (4×4)",
         runs,
         || {
-            let mut cas = Cas::new();
-            let t = parse_expr(&mut cas, BEANIE).unwrap();
-            let m = mass_matrix(&mut cas, t, &vels(&["x", "y", "theta", "phi"]));
+            let (mut cas, m) = setup(BEANIE, &["x", "y", "theta", "phi"]);
             let inv = m.inverse(&mut cas).unwrap();
             (
                 cas.len(),
@@ -148,9 +134,7 @@ fn main() {
         "floating chain: 5×5 mass matrix determinant",
         2,
         || {
-            let mut cas = Cas::new();
-            let t = parse_expr(&mut cas, FLOATING_CHAIN).unwrap();
-            let m = Matrix::hessian(&mut cas, t, &vels(&["x", "y", "q1", "q2", "q3"])).unwrap();
+            let (mut cas, m) = setup(FLOATING_CHAIN, &["x", "y", "q1", "q2", "q3"]);
             let d = m.det(&mut cas).unwrap();
             (
                 cas.len(),
@@ -160,9 +144,7 @@ fn main() {
     ));
 
     reports.push(bench("floating chain: 5×5 mass matrix inverse", 2, || {
-        let mut cas = Cas::new();
-        let t = parse_expr(&mut cas, FLOATING_CHAIN).unwrap();
-        let m = Matrix::hessian(&mut cas, t, &vels(&["x", "y", "q1", "q2", "q3"])).unwrap();
+        let (mut cas, m) = setup(FLOATING_CHAIN, &["x", "y", "q1", "q2", "q3"]);
         let inv = m.inverse(&mut cas).unwrap();
         (
             cas.len(),
@@ -174,9 +156,7 @@ fn main() {
         "compile and run the inverse as a tape (1000 evals)",
         runs,
         || {
-            let mut cas = Cas::new();
-            let t = parse_expr(&mut cas, THREE_LINK).unwrap();
-            let m = mass_matrix(&mut cas, t, &vels(&["q1", "q2", "q3"]));
+            let (mut cas, m) = setup(THREE_LINK, &["q1", "q2", "q3"]);
             let inv = m.inverse(&mut cas).unwrap();
             let mut inputs: Vec<Symbol> = Vec::new();
             for &e in inv.entries() {
@@ -201,9 +181,7 @@ fn main() {
     ));
 
     // Show what the derived objects look like.
-    let mut cas = Cas::new();
-    let t = parse_expr(&mut cas, THREE_LINK).unwrap();
-    let m = mass_matrix(&mut cas, t, &vels(&["q1", "q2", "q3"]));
+    let (mut cas, m) = setup(THREE_LINK, &["q1", "q2", "q3"]);
     let d = m.det(&mut cas).unwrap();
     let inv = m.inverse(&mut cas).unwrap();
     println!("three-link mass matrix M = {}", m.to_text(&cas));

@@ -12,7 +12,7 @@
 use super::error::CasError;
 use super::expr::{ExprId, Symbol};
 use super::normal::RatFunc;
-use super::poly::{gcd, Poly};
+use super::poly::{lcm, Poly};
 use super::Cas;
 
 /// A dense `rows × cols` matrix of expressions, row-major.
@@ -273,11 +273,7 @@ impl Matrix {
         for row in &m {
             let mut l = Poly::one();
             for x in row {
-                if !x.den.is_one() {
-                    let g = gcd(&l, &x.den, &bud)?;
-                    let q = x.den.div_exact(&g, &bud)?.expect("gcd divides");
-                    l = l.mul(&q, &bud)?;
-                }
+                l = lcm(&l, &x.den, &bud)?;
             }
             let mut prow = Vec::with_capacity(n);
             for x in row {

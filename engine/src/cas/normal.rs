@@ -62,7 +62,7 @@ use num_traits::{One, Signed, ToPrimitive, Zero};
 use super::error::CasError;
 use super::expr::{ExprId, Func, Node, Symbol};
 use super::num::Q;
-use super::poly::{gcd, square_free, Mono, Poly, Var};
+use super::poly::{gcd, lcm, square_free, Mono, Poly, Var};
 use super::Cas;
 
 /// What a generator of the polynomial ring stands for.
@@ -258,15 +258,7 @@ impl Cas {
                 den = den.div_exact(&g, &self.budget)?.expect("gcd divides");
             }
         }
-        let mut c = den.rational_content();
-        if den.lead().expect("non-zero").1.is_negative() {
-            c = -c;
-        }
-        let inv = c.recip();
-        Ok(RatFunc {
-            num: num.scale(&inv),
-            den: den.scale(&inv),
-        })
+        self.cancel_unit(num, den)
     }
 
     /// Makes a denominator free of square roots by multiplying with
@@ -358,6 +350,8 @@ impl Cas {
         }
     }
 
+    /// Scales a coprime fraction so that the denominator is primitive with a
+    /// positive leading coefficient.
     fn cancel_unit(&self, num: Poly, den: Poly) -> Result<RatFunc, CasError> {
         if num.is_zero() {
             return Ok(RatFunc::constant(Q::zero()));
@@ -488,14 +482,11 @@ impl Cas {
                 self.cancel(n, d)
             };
         }
-        let mut lcm = Poly::one();
+        let mut l = Poly::one();
         for (d, _) in &groups {
-            if d.is_one() {
-                continue;
-            }
-            let g = gcd(&lcm, d, bud)?;
-            lcm = lcm.mul(&d.div_exact(&g, bud)?.expect("gcd divides"), bud)?;
+            l = lcm(&l, d, bud)?;
         }
+        let lcm = l;
         let mut terms: Vec<(Mono, Q)> = Vec::new();
         for (d, n) in &groups {
             let f = lcm.div_exact(d, bud)?.expect("lcm is a multiple");

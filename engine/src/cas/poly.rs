@@ -1055,6 +1055,19 @@ fn modular_degree_bounds(
     Ok(Some(out))
 }
 
+/// The least common multiple of two polynomials (primitive, up to the
+/// constant of `a * b`); `lcm(1, b) = b` without any gcd.
+pub fn lcm(a: &Poly, b: &Poly, budget: &Budget) -> Result<Poly, CasError> {
+    if b.as_constant().is_some() {
+        return Ok(a.clone());
+    }
+    if a.as_constant().is_some() {
+        return Ok(b.clone());
+    }
+    let g = gcd(a, b, budget)?;
+    a.mul(&b.div_exact(&g, budget)?.expect("gcd divides"), budget)
+}
+
 /// The gcd of the coefficients of `p` seen as a polynomial in `v`.
 pub fn content_in(p: &Poly, v: Var, budget: &Budget) -> Result<Poly, CasError> {
     let mut g = Poly::zero();
