@@ -26,4 +26,6 @@
 #![warn(missing_docs, rust_2018_idioms, unused_qualifications)]
 
 pub mod cas;
+pub mod diag;
+pub mod model;
 pub mod syntax;

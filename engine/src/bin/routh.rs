@@ -36,6 +36,11 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
+    /// Parse and check a model file; print what it declares.
+    Check {
+        /// The model file, e.g. `models/chaplygin_beanie.model`.
+        model: std::path::PathBuf,
+    },
 }
 
 /// How expressions are printed.
@@ -88,6 +93,10 @@ fn parse_var(s: &str) -> Result<Symbol, String> {
 fn run(cli: Cli) -> Result<String, String> {
     let mut cas = Cas::new();
     match cli.command {
+        Command::Check { model } => {
+            let m = routh::model::load(&model).map_err(|d| d.to_string())?;
+            Ok(format!("{}ok: {} checks", m.summary(), m.file))
+        }
         Command::Simplify { expr, format } => {
             let e = parse_expr(&mut cas, &expr).map_err(|e| e.to_string())?;
             let s = cas.simplify(e).map_err(|e| format!("error: {e}"))?;
