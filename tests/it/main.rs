@@ -5,4 +5,5 @@ mod ast;
 mod canonical;
 mod cas_props;
 mod matrix_props;
+mod models;
 mod parser_fuzz;

@@ -121,6 +121,10 @@ struct Checker<'f> {
     memo: BTreeMap<String, Memo>,
     stack: Vec<String>,
     uses: Vec<(Symbol, Span)>,
+    /// Problems reported while lowering (the lowering went on past them).
+    recovered: usize,
+    /// Unknown names already reported.
+    unknown: std::collections::BTreeSet<String>,
     lagrangian: Vec<(&'f Expr, Span)>,
     rayleigh: Vec<(&'f Expr, Span)>,
     damping: Vec<(&'f Expr, &'f Expr, Span)>,
@@ -147,6 +151,8 @@ impl<'f> Checker<'f> {
             memo: BTreeMap::new(),
             stack: Vec::new(),
             uses: Vec::new(),
+            recovered: 0,
+            unknown: Default::default(),
             lagrangian: Vec::new(),
             rayleigh: Vec::new(),
             damping: Vec::new(),
@@ -197,7 +203,7 @@ impl<'f> Checker<'f> {
                 return true; // an extension overrides a parameter's default
             }
             let msg = if prev.kind == kind {
-                format!("{} `{n}` is declared twice", capitalise(kind.describe()))
+                format!("{} `{n}` is declared twice", without_article(kind.describe()))
             } else {
                 format!("`{n}` is already {}", prev.kind.describe())
             };
@@ -388,6 +394,7 @@ impl<'f> Checker<'f> {
             let def = &self.bindings[&name];
             let span = def.name.span;
             let _ = self.binding_value(&name, span);
+            self.recovered = 0;
         }
         let lagrangian = self.energy_sum(true);
         let bodies = self.check_bodies();
@@ -556,6 +563,7 @@ impl<'f> Checker<'f> {
     /// Lowers an expression in a context, checking what it depends on.
     fn value(&mut self, e: &Expr, ctx: Ctx) -> Option<Value> {
         self.uses.clear();
+        let before = self.recovered;
         let r = {
             let mut cas = std::mem::take(&mut self.cas);
             let r = lower(&mut cas, self, e);
@@ -563,6 +571,10 @@ impl<'f> Checker<'f> {
             r
         };
         let uses = std::mem::take(&mut self.uses);
+        if self.recovered > before {
+            // Problems were reported; what follows from them is noise.
+            return None;
+        }
         match r {
             Ok(v) => {
                 let mut ok = true;
@@ -679,33 +691,37 @@ impl<'f> Checker<'f> {
         }
     }
 
-    fn binding_value(&mut self, name: &str, span: Span) -> Result<Value, Diagnostic> {
+    /// The value of a binding, evaluated once; `None` (with the problem
+    /// reported) when it has an error.
+    fn binding_value(&mut self, name: &str, span: Span) -> Option<Value> {
         match self.memo.get(name) {
-            Some(Memo::Done(v)) => return Ok(v.clone()),
-            Some(Memo::Failed) => return Err(Diagnostic::global("")),
+            Some(Memo::Done(v)) => return Some(v.clone()),
+            Some(Memo::Failed) => return None,
             Some(Memo::InProgress) => {
                 let start = self.stack.iter().position(|s| s == name).unwrap_or(0);
                 let mut chain: Vec<String> = self.stack[start..].to_vec();
                 chain.push(name.to_string());
-                return Err(Diagnostic::error(
-                    span,
-                    format!("`{name}` is defined in terms of itself"),
-                )
-                .hint(format!("the definitions go round: {}", chain.join(" -> "))));
+                self.err(
+                    Diagnostic::error(span, format!("`{name}` is defined in terms of itself"))
+                        .hint(format!("the definitions go round: {}", chain.join(" -> "))),
+                );
+                return None;
             }
             None => {}
         }
         if self.stack.len() >= MAX_BINDING_DEPTH {
-            return Err(Diagnostic::error(
+            self.err(Diagnostic::error(
                 span,
                 format!("bindings nested more than {MAX_BINDING_DEPTH} deep"),
             ));
+            return None;
         }
         let def = &self.bindings[name];
-        let (kind, value, bspan) = (def.kind, def.value, def.name.span);
+        let (kind, value) = (def.kind, def.value);
         self.memo.insert(name.to_string(), Memo::InProgress);
         self.stack.push(name.to_string());
         let saved = std::mem::take(&mut self.uses);
+        let before = self.recovered;
         let r = {
             let mut cas = std::mem::take(&mut self.cas);
             let r = lower(&mut cas, self, value);
@@ -714,6 +730,7 @@ impl<'f> Checker<'f> {
         };
         self.uses = saved;
         self.stack.pop();
+        let recovered = self.recovered > before;
         let r = r.and_then(|v| {
             let ok = match kind {
                 BindingKind::Let => true,
@@ -740,15 +757,17 @@ impl<'f> Checker<'f> {
             }
         });
         match r {
-            Ok(v) => {
+            Ok(v) if !recovered => {
                 self.memo.insert(name.to_string(), Memo::Done(v.clone()));
-                Ok(v)
+                Some(v)
             }
-            Err(d) => {
+            r => {
                 self.memo.insert(name.to_string(), Memo::Failed);
-                let _ = bspan;
-                self.err(d);
-                Err(Diagnostic::global(""))
+                // After a reported error, further errors are likely its echo.
+                if let (Err(d), false) = (r, recovered) {
+                    self.err(d);
+                }
+                None
             }
         }
     }
@@ -1234,8 +1253,12 @@ impl Scope for Checker<'_> {
             Some(Kind::Binding(_)) => {
                 // Evaluate the binding in the checker's own workspace.
                 std::mem::swap(&mut self.cas, cas);
-                let r = self.binding_value(name, span);
-                let r = r.and_then(|mut v| {
+                let Some(v) = self.binding_value(name, span) else {
+                    std::mem::swap(&mut self.cas, cas);
+                    self.recovered += 1;
+                    return Ok(Value::Scalar(cas.symbol(Symbol::new(name, p))));
+                };
+                let r = Ok(v).and_then(|mut v| {
                     if primes > 0 {
                         if let Value::Form(_) = v {
                             return Err(Diagnostic::error(
@@ -1286,6 +1309,12 @@ impl Scope for Checker<'_> {
                         return Ok(Value::Form(form));
                     }
                 }
+                self.recovered += 1;
+                let placeholder = Ok(Value::Scalar(cas.symbol(Symbol::new(name, p))));
+                // Each unknown name is reported once, where it is first used.
+                if !self.unknown.insert(name.to_string()) {
+                    return placeholder;
+                }
                 let mut d =
                     Diagnostic::error(span, format!("unknown name `{name}`")).label("not declared");
                 let candidates: Vec<&str> = self.names.keys().map(String::as_str).collect();
@@ -1293,7 +1322,10 @@ impl Scope for Checker<'_> {
                     Some(s) => d.hint(format!("did you mean `{s}`?")),
                     None => d.hint(format!("declare it, e.g. `param {name} = 1.0`")),
                 };
-                Err(d)
+                // Report it and go on, so one expression shows all its
+                // unknown names.
+                self.err(d);
+                placeholder
             }
         }
     }
@@ -1311,11 +1343,6 @@ fn cas_error(span: Span, e: CasError) -> Diagnostic {
     }
 }
 
-fn capitalise(s: &str) -> String {
-    let s = s.strip_prefix("a ").unwrap_or(s);
-    let mut c = s.chars();
-    match c.next() {
-        Some(f) => f.to_uppercase().chain(c).collect(),
-        None => String::new(),
-    }
+fn without_article(s: &str) -> String {
+    s.strip_prefix("a ").unwrap_or(s).to_string()
 }
