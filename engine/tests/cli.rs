@@ -78,3 +78,44 @@ fn errors_exit_non_zero_with_a_pointer() {
     assert_eq!(code, 2);
     assert!(err.contains("unknown function `frob`"), "{err}");
 }
+
+/// The bundled models directory (the crate sits in `engine/`).
+fn model(name: &str) -> String {
+    format!("{}/../models/{name}.model", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn check_prints_what_a_model_declares() {
+    let (code, out, err) = routh(&["check", &model("chaplygin_beanie")]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("model chaplygin_beanie (extends beanie)\n"), "{out}");
+    assert!(out.contains("configuration  SE2(x, y, theta) x shape(phi)"), "{out}");
+    assert!(out.contains("x'*sin(theta) - y'*cos(theta) = 0"), "{out}");
+    assert!(out.contains("phi velocity: phi' = (input)"), "{out}");
+    assert!(out.trim_end().ends_with("chaplygin_beanie.model checks"), "{out}");
+}
+
+#[test]
+fn check_reports_every_problem_with_its_position() {
+    let dir = std::env::temp_dir().join(format!("routh-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("broken.model");
+    std::fs::write(
+        &path,
+        "model broken\ngroup SE2(x, y, theta)\nshape phi\nparam m\nlagrangian = 1/2*m*x'^2 + J_X*theta'^2\nconstraint x'^2 = 0\n",
+    )
+    .unwrap();
+    let (code, out, err) = routh(&["check", path.to_str().unwrap()]);
+    std::fs::remove_dir_all(&dir).ok();
+    assert_eq!(code, 2);
+    assert!(out.is_empty());
+    assert!(err.contains("error: parameter `m` has no value"), "{err}");
+    assert!(err.contains("broken.model:4:7"), "{err}");
+    assert!(err.contains("error: unknown name `J_X`"), "{err}");
+    assert!(err.contains("broken.model:5:27"), "{err}");
+    assert!(err.contains("not linear in the velocities"), "{err}");
+    assert!(err.contains("3 problems found"), "{err}");
+    let (code, _, err) = routh(&["check", "no/such/file.model"]);
+    assert_eq!(code, 2);
+    assert!(err.starts_with("error: cannot read `no/such/file.model`"), "{err}");
+}

@@ -25,7 +25,7 @@ pub mod print;
 
 use std::collections::HashMap;
 use std::ops::{Deref, DerefMut};
-use std::rc::Rc;
+use std::sync::Arc;
 
 pub use error::CasError;
 pub use eval::{EvalError, Tape};
@@ -60,7 +60,7 @@ pub struct Cas {
     arena: Arena,
     pub(crate) gens: Vec<Gen>,
     pub(crate) gen_index: HashMap<ExprId, poly::Var>,
-    pub(crate) rf_cache: HashMap<ExprId, Rc<RatFunc>>,
+    pub(crate) rf_cache: HashMap<ExprId, Arc<RatFunc>>,
     simplify_cache: HashMap<ExprId, ExprId>,
     pub(crate) budget: Budget,
     /// Nesting of normal-form computations; the work budget restarts at 0.

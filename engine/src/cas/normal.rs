@@ -53,7 +53,7 @@
 //! back to a randomised numeric test at twelve deterministic points (six with
 //! positive values, six of random sign).
 
-use std::rc::Rc;
+use std::sync::Arc;
 
 use num_bigint::BigInt;
 use num_integer::Integer;
@@ -403,7 +403,7 @@ impl Cas {
     // ----- From expressions --------------------------------------------------
 
     /// The normal form of an expression.
-    pub fn normal_form(&mut self, e: ExprId) -> Result<Rc<RatFunc>, CasError> {
+    pub fn normal_form(&mut self, e: ExprId) -> Result<Arc<RatFunc>, CasError> {
         if let Some(rf) = self.rf_cache.get(&e) {
             return Ok(rf.clone());
         }
@@ -413,7 +413,7 @@ impl Cas {
         self.nf_depth += 1;
         let rf = self.compute_normal_form(e);
         self.nf_depth -= 1;
-        let rf = Rc::new(rf?);
+        let rf = Arc::new(rf?);
         self.rf_cache.insert(e, rf.clone());
         Ok(rf)
     }

@@ -13,7 +13,9 @@ use crate::syntax::is_keyword;
 use crate::syntax::lower::{check_primes, is_function, lower, Scope, Value};
 
 /// Deepest chain of bindings defined through one another.
-pub const MAX_BINDING_DEPTH: usize = 200;
+pub const MAX_BINDING_DEPTH: usize = 100;
+/// Deepest expression a binding may expand to.
+pub const MAX_EXPR_DEPTH: u32 = 2000;
 
 /// Checks a parsed chain and builds the model.
 pub fn check(chain: Chain) -> Result<Model, Diagnostics> {
@@ -123,6 +125,8 @@ struct Checker<'f> {
     uses: Vec<(Symbol, Span)>,
     /// Problems reported while lowering (the lowering went on past them).
     recovered: usize,
+    /// Depths of expressions seen (see [`Checker::depth`]).
+    depths: std::collections::HashMap<ExprId, u32>,
     /// Unknown names already reported.
     unknown: std::collections::BTreeSet<String>,
     lagrangian: Vec<(&'f Expr, Span)>,
@@ -153,6 +157,7 @@ impl<'f> Checker<'f> {
             uses: Vec::new(),
             recovered: 0,
             unknown: Default::default(),
+            depths: Default::default(),
             lagrangian: Vec::new(),
             rayleigh: Vec::new(),
             damping: Vec::new(),
@@ -756,6 +761,16 @@ impl<'f> Checker<'f> {
                 ))
             }
         });
+        let r = r.and_then(|v| {
+            let depth = v.parts().iter().map(|&e| self.depth(e)).max().unwrap_or(0);
+            if depth > MAX_EXPR_DEPTH {
+                return Err(Diagnostic::error(
+                    value.span,
+                    format!("`{name}` expands to an expression nested {depth} levels deep; the limit is {MAX_EXPR_DEPTH}"),
+                ));
+            }
+            Ok(v)
+        });
         match r {
             Ok(v) if !recovered => {
                 self.memo.insert(name.to_string(), Memo::Done(v.clone()));
@@ -770,6 +785,32 @@ impl<'f> Checker<'f> {
                 None
             }
         }
+    }
+
+    /// Depth of an expression DAG (memoised).
+    fn depth(&mut self, e: ExprId) -> u32 {
+        if let Some(&d) = self.depths.get(&e) {
+            return d;
+        }
+        // Children come before parents in the arena, so an explicit stack
+        // visits each node once without recursion.
+        let mut stack = vec![e];
+        while let Some(&top) = stack.last() {
+            if self.depths.contains_key(&top) {
+                stack.pop();
+                continue;
+            }
+            let kids = self.cas.children(top);
+            let pending: Vec<ExprId> = kids.iter().copied().filter(|k| !self.depths.contains_key(k)).collect();
+            if pending.is_empty() {
+                let d = 1 + kids.iter().map(|k| self.depths[k]).max().unwrap_or(0);
+                self.depths.insert(top, d);
+                stack.pop();
+            } else {
+                stack.extend(pending);
+            }
+        }
+        self.depths[&e]
     }
 
     fn time_derivative(&mut self, e: ExprId) -> ExprId {

@@ -189,16 +189,38 @@ pub struct Model {
     pub bodies: Vec<Body>,
 }
 
+/// Stack for checking: generous, so that no accepted nesting (expression
+/// depth times binding depth, both bounded) can overflow it.
+const CHECK_STACK: usize = 256 << 20;
+
+/// Runs `f` on a thread with [`CHECK_STACK`] of stack.
+fn with_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    std::thread::scope(|s| {
+        std::thread::Builder::new()
+            .name("routh-check".into())
+            .stack_size(CHECK_STACK)
+            .spawn_scoped(s, f)
+            .expect("spawn the checking thread")
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p))
+    })
+}
+
 /// Reads, parses and checks a model file.
 pub fn load(path: impl AsRef<Path>) -> Result<Model, Diagnostics> {
-    let chain = load::read_chain(path.as_ref())?;
-    check::check(chain)
+    let path = path.as_ref();
+    with_stack(|| {
+        let chain = load::read_chain(path)?;
+        check::check(chain)
+    })
 }
 
 /// Parses and checks a model given as text; `extends` is looked up in `dir`.
 pub fn load_str(name: &str, text: &str, dir: Option<&Path>) -> Result<Model, Diagnostics> {
-    let chain = load::chain_from_str(name, text, dir)?;
-    check::check(chain)
+    with_stack(|| {
+        let chain = load::chain_from_str(name, text, dir)?;
+        check::check(chain)
+    })
 }
 
 impl Model {
