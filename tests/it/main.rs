@@ -4,6 +4,8 @@
 mod ast;
 mod canonical;
 mod cas_props;
+mod fixtures;
 mod matrix_props;
+mod model_fuzz;
 mod models;
 mod parser_fuzz;
