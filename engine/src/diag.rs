@@ -113,6 +113,7 @@ impl Sources {
             .split('\n')
             .nth(line - 1)
             .unwrap_or("")
+            .trim_end_matches('\r')
             .chars()
             .map(printable)
             .collect()
@@ -268,14 +269,23 @@ impl Diagnostics {
     }
 }
 
+/// Most diagnostics rendered in full; the rest are counted.
+pub const MAX_RENDERED: usize = 50;
+
 impl fmt::Display for Diagnostics {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let mut out = String::new();
-        for (i, d) in self.items.iter().enumerate() {
+        for (i, d) in self.items.iter().take(MAX_RENDERED).enumerate() {
             if i > 0 {
                 out.push('\n');
             }
             self.render_one(d, &mut out);
+        }
+        if self.items.len() > MAX_RENDERED {
+            out.push_str(&format!(
+                "\n... and {} more\n",
+                self.items.len() - MAX_RENDERED
+            ));
         }
         if self.items.len() > 1 {
             out.push_str(&format!("\n{} problems found\n", self.items.len()));

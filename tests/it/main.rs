@@ -9,3 +9,4 @@ mod matrix_props;
 mod model_fuzz;
 mod models;
 mod parser_fuzz;
+mod reference;

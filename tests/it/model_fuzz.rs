@@ -715,7 +715,7 @@ fn a_long_extends_chain() {
         .err()
         .expect("a chain of 40 is refused");
     assert!(t.elapsed() < ABSURD_LIMIT);
-    assert!(d.to_string().contains("chain longer"), "{d}");
+    assert!(d.to_string().contains("chain deeper"), "{d}");
     assert!(routh::model::load(dir.join("c10.model")).is_ok());
 }
 
@@ -735,16 +735,21 @@ fn a_runaway_power() {
     );
 }
 
-/// Known hang: the trigonometric normal form of a high power of `sin` is
-/// reached slowly (in the dev profile `sin(x)^100` takes 1.5 s, `sin(x)^200`
-/// over 20 s; `sin(x)^1000` does not finish in minutes) and the size budget
-/// does not stop it. Run with `--ignored` to reproduce.
+/// A high power of a sine used to run for minutes (the half-angle
+/// representation doubles degrees and grows huge binomial coefficients);
+/// trigonometric degrees now have their own limit, so it is refused at once.
 #[test]
-#[ignore = "known hang: a high power of sin in the Lagrangian"]
 fn a_high_power_of_sin() {
     absurd(
         "sin(theta)^1000 in a lagrangian",
         &format!("{}\nlagrangian += sin(theta)^1000\n", beanie()),
+    );
+    absurd(
+        "a product of high trigonometric powers",
+        &format!(
+            "{}\nlagrangian += sin(theta)^40*sin(theta)^40*cos(theta)^40\n",
+            beanie()
+        ),
     );
 }
 

@@ -38,8 +38,9 @@ enum Command {
     },
     /// Parse and check a model file; print what it declares.
     Check {
-        /// The model file, e.g. `models/chaplygin_beanie.model`.
-        model: std::path::PathBuf,
+        /// The model files, e.g. `models/chaplygin_beanie.model` or `models/*.model`.
+        #[arg(required = true)]
+        models: Vec<std::path::PathBuf>,
     },
 }
 
@@ -93,9 +94,21 @@ fn parse_var(s: &str) -> Result<Symbol, String> {
 fn run(cli: Cli) -> Result<String, String> {
     let mut cas = Cas::new();
     match cli.command {
-        Command::Check { model } => {
-            let m = routh::model::load(&model).map_err(|d| d.to_string())?;
-            Ok(format!("{}ok: {} checks", m.summary(), m.file))
+        Command::Check { models } => {
+            // Every file is checked; the problems of all of them are shown.
+            let mut out = Vec::new();
+            let mut errors = Vec::new();
+            for path in &models {
+                match routh::model::load(path) {
+                    Ok(m) => out.push(format!("{}ok: {} checks", m.summary(), m.file)),
+                    Err(d) => errors.push(d.to_string()),
+                }
+            }
+            if errors.is_empty() {
+                Ok(out.join("\n\n"))
+            } else {
+                Err(errors.join("\n\n"))
+            }
         }
         Command::Simplify { expr, format } => {
             let e = parse_expr(&mut cas, &expr).map_err(|e| e.to_string())?;

@@ -337,6 +337,7 @@ impl Cas {
                 den: a.den.clone(),
             });
         }
+        self.check_trig_degree(a, b)?;
         // Cross-cancel before multiplying to keep the factors small.
         let (an, bd) = cross_cancel(&a.num, &b.den, bud)?;
         let (bn, ad) = cross_cancel(&b.num, &a.den, bud)?;
@@ -348,6 +349,26 @@ impl Cas {
             // Already coprime; only the unit normalisation is needed.
             self.cancel_unit(num, den)
         }
+    }
+
+    /// Refuses a product whose degree in one `tan(a/2)` would pass
+    /// [`MAX_TRIG_DEGREE`]: high powers of sines and cosines cost far more
+    /// than their size suggests (their binomial coefficients grow fast).
+    fn check_trig_degree(&self, a: &RatFunc, b: &RatFunc) -> Result<(), CasError> {
+        let deg = |r: &RatFunc, v: Var| r.num.degree(v).max(r.den.degree(v)) as u64;
+        for v in a.num.vars().into_iter().chain(a.den.vars()) {
+            if matches!(self.gens[v as usize].kind, GenKind::HalfTan { .. }) {
+                let d = deg(a, v) + deg(b, v);
+                if d > MAX_TRIG_DEGREE {
+                    return Err(CasError::TooLarge(format!(
+                        "a trigonometric power of degree {} (the limit is {})",
+                        d / 2,
+                        MAX_TRIG_DEGREE / 2
+                    )));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Scales a coprime fraction so that the denominator is primitive with a
@@ -515,6 +536,25 @@ impl Cas {
                 .to_integer()
                 .to_i64()
                 .ok_or_else(|| CasError::TooLarge(format!("a power with exponent {q}")))?;
+            // In t = tan(a/2) the degree doubles; high powers of sines and
+            // cosines cost far more than their size suggests (huge binomial
+            // coefficients), so they have their own limit.
+            let trig_degree = rb
+                .num
+                .vars()
+                .into_iter()
+                .chain(rb.den.vars())
+                .filter(|&v| matches!(self.gens[v as usize].kind, GenKind::HalfTan { .. }))
+                .map(|v| rb.num.degree(v).max(rb.den.degree(v)) as u64)
+                .max()
+                .unwrap_or(0);
+            if trig_degree * n.unsigned_abs() > MAX_TRIG_DEGREE {
+                return Err(CasError::TooLarge(format!(
+                    "a trigonometric power of degree {} (the limit is {})",
+                    trig_degree * n.unsigned_abs() / 2,
+                    MAX_TRIG_DEGREE / 2
+                )));
+            }
             return self.rf_pow(&rb, n);
         }
         // b^(p/r) = G^p with G = (N D^(r-1))^(1/r) / D.
@@ -1017,6 +1057,10 @@ impl Cas {
 }
 
 /// Most distinct denominators a sum puts over their lcm at once.
+/// Highest degree in one `tan(a/2)` a product or power may reach
+/// (`sin(a)^64`).
+const MAX_TRIG_DEGREE: u64 = 128;
+
 const LCM_SUM_MAX_GROUPS: usize = 16;
 
 /// Largest polynomial (in terms) whose repeated factors are looked for when

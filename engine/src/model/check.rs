@@ -235,6 +235,24 @@ impl<'f> Checker<'f> {
         true
     }
 
+    /// Names of outputs and bodies: not keywords, not reserved; outputs
+    /// become columns beside the coordinates and parameters, so they must
+    /// not share their names.
+    fn check_label(&mut self, name: &Name, what: &str) -> bool {
+        let n = name.text.as_str();
+        if is_keyword(n) || n == "t" || n == "pi" || is_function(n) {
+            self.err(
+                Diagnostic::error(
+                    name.span,
+                    format!("`{n}` is reserved and cannot name {what}"),
+                )
+                .hint("choose another name"),
+            );
+            return false;
+        }
+        true
+    }
+
     fn collect(&mut self) {
         for (level, file) in self.files.iter().enumerate() {
             for stmt in &file.statements {
@@ -299,6 +317,9 @@ impl<'f> Checker<'f> {
                         }
                     }
                     StmtKind::Body { name, fields } => {
+                        if !self.check_label(name, "a body") {
+                            continue;
+                        }
                         if let Some((prev, _)) = self.bodies.iter().find(|b| b.0.text == name.text)
                         {
                             let d = Diagnostic::error(
@@ -371,6 +392,9 @@ impl<'f> Checker<'f> {
                         value,
                         description,
                     } => {
+                        if !self.check_label(name, "an output") {
+                            continue;
+                        }
                         if let Some(i) = self.outputs.iter().position(|o| o.0.text == name.text) {
                             if self.outputs[i].3 == level {
                                 let d = Diagnostic::error(
@@ -529,9 +553,68 @@ impl<'f> Checker<'f> {
         }
     }
 
+    /// The parameters in an order where each default comes after the
+    /// parameters it uses (declaration order otherwise); cycles are errors.
+    fn param_order(&mut self) -> Vec<usize> {
+        let params = self.params.clone();
+        let index = |n: &str| params.iter().position(|p| p.0.text == n);
+        let deps: Vec<Vec<usize>> = params
+            .iter()
+            .map(|(_, d, _)| {
+                let mut names = Vec::new();
+                if let Some(e) = d {
+                    idents(e, &mut names);
+                }
+                names.iter().filter_map(|n| index(n)).collect()
+            })
+            .collect();
+        // 0 = unvisited, 1 = in progress, 2 = done.
+        let mut state = vec![0u8; params.len()];
+        let mut order = Vec::new();
+        for start in 0..params.len() {
+            if state[start] != 0 {
+                continue;
+            }
+            let mut stack = vec![(start, 0usize)];
+            state[start] = 1;
+            while let Some(&mut (v, ref mut k)) = stack.last_mut() {
+                if let Some(&w) = deps[v].get(*k) {
+                    *k += 1;
+                    match state[w] {
+                        0 => {
+                            state[w] = 1;
+                            stack.push((w, 0));
+                        }
+                        1 => {
+                            let d = Diagnostic::error(
+                                params[v].0.span,
+                                format!(
+                                    "the default of `{}` depends on itself through `{}`",
+                                    params[v].0.text, params[w].0.text
+                                ),
+                            )
+                            .hint("give one of them a number");
+                            self.err(d);
+                            state[w] = 3;
+                        }
+                        _ => {}
+                    }
+                } else {
+                    state[v] = state[v].max(2);
+                    order.push(v);
+                    stack.pop();
+                }
+            }
+        }
+        order
+    }
+
     fn check_params(&mut self) -> Vec<Param> {
         let mut out = Vec::new();
-        for (name, default, description) in self.params.clone() {
+        let order = self.param_order();
+        let mut evaluated: Vec<Option<Param>> = vec![None; self.params.len()];
+        for i in order {
+            let (name, default, description) = self.params[i].clone();
             let Some(expr) = default else {
                 self.err(
                     Diagnostic::error(name.span, format!("parameter `{}` has no value", name.text))
@@ -553,7 +636,7 @@ impl<'f> Checker<'f> {
             match v {
                 Ok(v) if v.is_finite() => {
                     self.param_values.insert(name.text.clone(), v);
-                    out.push(Param {
+                    evaluated[i] = Some(Param {
                         name: name.text.clone(),
                         default: v,
                         description,
@@ -565,6 +648,7 @@ impl<'f> Checker<'f> {
                 )),
             }
         }
+        out.extend(evaluated.into_iter().flatten());
         out
     }
 
@@ -586,9 +670,15 @@ impl<'f> Checker<'f> {
         match r {
             Ok(v) => {
                 let mut ok = true;
+                // Only what the value really depends on counts (`p''.x`
+                // does not use `y''`; `x' - x'` uses nothing).
+                let mut present: Vec<Symbol> = Vec::new();
+                for &e in v.parts() {
+                    present.extend(self.cas.free_symbols(e));
+                }
                 let mut seen: Vec<&Symbol> = Vec::new();
                 for (s, span) in &uses {
-                    if seen.contains(&s) {
+                    if seen.contains(&s) || !present.contains(s) {
                         continue;
                     }
                     seen.push(s);
@@ -644,12 +734,16 @@ impl<'f> Checker<'f> {
                 if kind == Some(Kind::Param) && self.param_values.contains_key(name) {
                     return None;
                 }
-                let msg = if kind == Some(Kind::Param) {
-                    format!("`{name}` has no value yet: a default may use only parameters declared before it")
-                } else {
-                    format!("a parameter's default must be a constant, but it depends on `{shown}`")
-                };
-                Some(Diagnostic::error(span, msg))
+                if kind == Some(Kind::Param) {
+                    // That parameter's own problem is reported where it is.
+                    return Some(Diagnostic::global(""));
+                }
+                Some(Diagnostic::error(
+                    span,
+                    format!(
+                        "a parameter's default must be a constant, but it depends on `{shown}`"
+                    ),
+                ))
             }
             Ctx::Constant => (kind != Some(Kind::Param)).then(|| {
                 Diagnostic::error(
@@ -765,6 +859,26 @@ impl<'f> Checker<'f> {
             }
         });
         let r = r.and_then(|v| {
+            if let Value::Form(w) = &v {
+                for &c in w {
+                    let names = &self.names;
+                    let bad = self.cas.free_symbols(c).into_iter().find(|s| {
+                        (&*s.name == "t" && s.primes == 0)
+                            || (s.primes > 0
+                                && matches!(
+                                    names.get(&*s.name).map(|d| d.kind),
+                                    Some(Kind::GroupCoord | Kind::ShapeCoord)
+                                ))
+                    });
+                    if let Some(s) = bad {
+                        return Err(Diagnostic::error(
+                            value.span,
+                            format!("the coefficients of one-form `{name}` may depend on positions only, not on `{s}`"),
+                        )
+                        .hint("a one-form is Σ ω_i(q) dq_i"));
+                    }
+                }
+            }
             let depth = v.parts().iter().map(|&e| self.depth(e)).max().unwrap_or(0);
             if depth > MAX_EXPR_DEPTH {
                 return Err(Diagnostic::error(
@@ -842,10 +956,18 @@ impl<'f> Checker<'f> {
         } else {
             "the Rayleigh function"
         };
-        items
-            .into_iter()
-            .filter_map(|(e, _)| self.scalar(e, Ctx::Energy, what))
-            .collect()
+        let mut out = Vec::new();
+        for (e, _) in items {
+            let Some(x) = self.scalar(e, Ctx::Energy, what) else {
+                continue;
+            };
+            // Each statement on its own, so a problem points at its line.
+            match self.cas.simplify(x) {
+                Ok(x) => out.push(x),
+                Err(err) => self.err(cas_error(e.span, err)),
+            }
+        }
+        out
     }
 
     fn assemble(&mut self, terms: Vec<ExprId>, span: Option<Span>) -> Option<ExprId> {
@@ -1222,6 +1344,18 @@ impl<'f> Checker<'f> {
     fn check_outputs(&mut self) -> Vec<Output> {
         let mut out = Vec::new();
         for (name, value, description, _) in self.outputs.clone() {
+            if let Some(prev) = self.names.get(&name.text) {
+                if matches!(prev.kind, Kind::GroupCoord | Kind::ShapeCoord | Kind::Param) {
+                    let d = Diagnostic::error(
+                        name.span,
+                        format!("output `{}` has the name of {}", name.text, prev.kind.describe()),
+                    )
+                    .note(prev.span, "declared here")
+                    .hint("outputs are reported beside coordinates and parameters: choose another name");
+                    self.err(d);
+                    continue;
+                }
+            }
             let Some(e) = self.scalar(value, Ctx::Law, "an output") else {
                 continue;
             };
@@ -1376,6 +1510,22 @@ impl Scope for Checker<'_> {
                 placeholder
             }
         }
+    }
+}
+
+/// The names an expression mentions.
+fn idents(e: &Expr, out: &mut Vec<String>) {
+    use crate::syntax::ast::ExprKind as K;
+    match &e.kind {
+        K::Number(_) => {}
+        K::Ident { name, .. } => out.push(name.clone()),
+        K::Sum(ts) | K::Product(ts) => ts.iter().for_each(|(_, t)| idents(t, out)),
+        K::Pow(a, b) => {
+            idents(a, out);
+            idents(b, out);
+        }
+        K::Neg(a) | K::Paren(a) | K::Norm(a) | K::Component(a, _) => idents(a, out),
+        K::Call { args, .. } | K::Tuple(args) => args.iter().for_each(|a| idents(a, out)),
     }
 }
 

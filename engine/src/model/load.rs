@@ -53,9 +53,18 @@ fn sources_add(sources: &mut Sources, name: &str, text: String) -> crate::diag::
     sources.add(name, text)
 }
 
+/// An I/O error in words that do not depend on the platform.
+fn io_words(e: &std::io::Error) -> String {
+    match e.kind() {
+        std::io::ErrorKind::NotFound => "no such file".into(),
+        std::io::ErrorKind::PermissionDenied => "permission denied".into(),
+        k => k.to_string(),
+    }
+}
+
 fn read_text(path: &Path) -> Result<String, String> {
-    let meta =
-        std::fs::metadata(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+    let meta = std::fs::metadata(path)
+        .map_err(|e| format!("cannot read `{}`: {}", path.display(), io_words(&e)))?;
     if meta.is_dir() {
         return Err(format!(
             "`{}` is a directory, not a model file",
@@ -69,8 +78,8 @@ fn read_text(path: &Path) -> Result<String, String> {
             meta.len()
         ));
     }
-    let bytes =
-        std::fs::read(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| format!("cannot read `{}`: {}", path.display(), io_words(&e)))?;
     String::from_utf8(bytes).map_err(|e| {
         format!(
             "`{}` is not UTF-8 text (invalid byte at offset {})",
@@ -88,6 +97,8 @@ fn chain_from(
 ) -> Result<Chain, Diagnostics> {
     let mut files: Vec<ModelFile> = Vec::new();
     let mut id = first;
+    // The path each file was read from (the first may be text only).
+    let mut path: Option<PathBuf> = first_path.map(Path::to_path_buf);
     loop {
         let text = sources.get(id).text.clone();
         let file = match parse_model(id, &text) {
@@ -99,8 +110,9 @@ fn chain_from(
                 })
             }
         };
-        if files.is_empty() {
-            if let Some(stem) = first_path
+        {
+            if let Some(stem) = path
+                .as_deref()
                 .and_then(Path::file_stem)
                 .and_then(|s| s.to_str())
             {
@@ -131,7 +143,12 @@ fn chain_from(
         if let Some(prev) = files.iter().find(|f| f.name.text == parent.text) {
             let mut d = Diagnostic::error(
                 parent.span,
-                format!("`extends` cycle: `{}` extends itself", parent.text),
+                if files.len() == 1 {
+                    format!("`extends` cycle: `{}` extends itself", parent.text)
+                } else {
+                    let names: Vec<&str> = files.iter().map(|f| f.name.text.as_str()).collect();
+                    format!("`extends` cycle: {} -> {}", names.join(" -> "), parent.text)
+                },
             )
             .label("extended here")
             .note(
@@ -147,9 +164,10 @@ fn chain_from(
             return fail(sources, d);
         }
         if files.len() > MAX_EXTENDS {
+            // `files` holds the model and its ancestors so far.
             let d = Diagnostic::error(
                 parent.span,
-                format!("`extends` chain longer than {MAX_EXTENDS} models"),
+                format!("`extends` chain deeper than {MAX_EXTENDS} ancestors"),
             );
             return fail(sources, d);
         }
@@ -163,8 +181,8 @@ fn chain_from(
             );
             return fail(sources, d);
         };
-        let path = dir.join(format!("{}.model", parent.text));
-        let text = match read_text(&path) {
+        let parent_path = dir.join(format!("{}.model", parent.text));
+        let text = match read_text(&parent_path) {
             Ok(t) => t,
             Err(msg) => {
                 let mut d = Diagnostic::error(
@@ -185,7 +203,8 @@ fn chain_from(
                 return fail(sources, d);
             }
         };
-        id = sources.add(path.display().to_string(), text);
+        id = sources.add(parent_path.display().to_string(), text);
+        path = Some(parent_path);
     }
     files.reverse();
     Ok(Chain { sources, files })

@@ -292,7 +292,11 @@ impl Model {
                 let _ = writeln!(s, "    {} = 0", cas.to_text(c.expr));
             }
         }
-        let _ = writeln!(s, "  drives");
+        if self.drives.is_empty() {
+            let _ = writeln!(s, "  drives         none");
+        } else {
+            let _ = writeln!(s, "  drives");
+        }
         for d in &self.drives {
             let primes = match d.mode {
                 DriveMode::Velocity => "'",

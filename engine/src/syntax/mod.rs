@@ -25,8 +25,16 @@ pub(crate) mod grammar {
 
 use grammar::{Grammar, Rule};
 
+/// Asks pest to record the literal tokens it tried, for messages such as
+/// "expected `=`" (a process-wide setting).
+fn detailed_errors() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| pest::set_error_detail(true));
+}
+
 /// Parses a model file's text.
 pub fn parse_model(file: SourceId, src: &str) -> Result<ModelFile, Diagnostic> {
+    detailed_errors();
     if src.contains('\0') {
         let at = src.find('\0').unwrap_or(0);
         return Err(Diagnostic::error(
@@ -45,6 +53,7 @@ pub fn parse_model(file: SourceId, src: &str) -> Result<ModelFile, Diagnostic> {
 
 /// Parses a lone expression (the `routh simplify` syntax).
 pub fn parse_expr_ast(file: SourceId, src: &str) -> Result<Expr, Diagnostic> {
+    detailed_errors();
     ast::check_nesting(file, src)?;
     let mut pairs =
         Grammar::parse(Rule::expr_input, src).map_err(|e| from_pest(file, src, e, false))?;
@@ -62,7 +71,8 @@ fn rule_name(r: &Rule) -> &'static str {
         Rule::add | Rule::sub | Rule::mul | Rule::div | Rule::pow | Rule::component => {
             "an operator"
         }
-        Rule::name | Rule::name_list => "a name",
+        Rule::name | Rule::name_list | Rule::param_name => "a name",
+        Rule::axis => "a component (`x` or `y`)",
         Rule::header | Rule::kw_model => "`model NAME` (every model file starts with it)",
         Rule::kw_extends => "`extends`",
         Rule::kw_group
@@ -90,45 +100,97 @@ fn rule_name(r: &Rule) -> &'static str {
     }
 }
 
+/// Joins alternatives as `a, b or c`.
+fn one_of(names: &[String]) -> String {
+    match names {
+        [] => "valid syntax".to_string(),
+        [one] => one.to_string(),
+        [init @ .., last] => format!("{} or {last}", init.join(", ")),
+    }
+}
+
+/// The innermost `(` or `{` still open at `pos`, skipping comments and
+/// strings.
+fn unclosed_before(src: &str, pos: usize) -> Option<(usize, char)> {
+    let mut stack: Vec<(usize, char)> = Vec::new();
+    let mut chars = src[..pos].char_indices().peekable();
+    while let Some((i, c)) = chars.next() {
+        match c {
+            '#' => while chars.next_if(|&(_, c)| c != '\n').is_some() {},
+            '"' => {
+                while chars.next_if(|&(_, c)| c != '"' && c != '\n').is_some() {}
+                chars.next_if(|&(_, c)| c == '"');
+            }
+            '(' | '{' => stack.push((i, c)),
+            ')' | '}' => {
+                stack.pop();
+            }
+            _ => {}
+        }
+    }
+    stack.pop()
+}
+
 fn from_pest(file: SourceId, src: &str, e: pest::error::Error<Rule>, model: bool) -> Diagnostic {
-    let pos = match e.location {
+    let mut pos = match e.location {
         pest::error::InputLocation::Pos(p) => p,
         pest::error::InputLocation::Span((s, _)) => s,
     };
-    let mut names: Vec<&str> = match &e.variant {
+    let mut names: Vec<String> = match &e.variant {
         pest::error::ErrorVariant::ParsingError { positives, .. } => {
-            positives.iter().map(rule_name).collect()
+            positives.iter().map(|r| rule_name(r).to_string()).collect()
         }
         pest::error::ErrorVariant::CustomError { .. } => Vec::new(),
     };
     names.sort_unstable();
     names.dedup();
     // A call starts with a name: when an expression is expected, say so only.
-    if names.contains(&"an expression") {
-        names.retain(|n| *n != "a name");
+    if names.iter().any(|n| n == "an expression") {
+        names.retain(|n| n != "a name");
     }
-    let statement = names.contains(&"a statement");
-    let expected = if names.is_empty() {
-        "valid syntax".to_string()
-    } else {
-        names
-            .iter()
-            .map(|n| {
-                if *n == "a statement" && model {
-                    "a statement"
-                } else {
-                    n
-                }
-            })
-            .collect::<Vec<_>>()
-            .join(" or ")
-    };
+    names.retain(|n| n != "something else");
+    // An unclosed bracket explains an error at a keyword or at the end.
+    let rule_pos = pos;
+    let open_at_rule_pos = unclosed_before(src, pos);
+    let rule_word: String = src[pos..]
+        .chars()
+        .take_while(|c| c.is_alphanumeric() || *c == '_')
+        .collect();
+    let bracket_case =
+        open_at_rule_pos.is_some() && (src[pos..].trim().is_empty() || is_keyword(&rule_word));
+    // Structural tokens (`=`, `)`, `}`, `on`) are known only from the
+    // parse attempts, which may also reach further than the rules did.
+    if let (Some(attempts), false) = (e.parse_attempts(), bracket_case) {
+        let tokens: Vec<String> = attempts
+            .expected_tokens()
+            .into_iter()
+            .map(|t| t.to_string())
+            .filter(|t| matches!(t.as_str(), "=" | ")" | "}" | "on" | ","))
+            .map(|t| format!("`{t}`"))
+            .collect();
+        if attempts.max_position > pos && !tokens.is_empty() {
+            pos = attempts.max_position;
+            names.clear();
+        }
+        if attempts.max_position == pos {
+            names.extend(tokens);
+            names.sort_unstable();
+            names.dedup();
+        }
+    }
+    let statement = names.iter().any(|n| n == "a statement");
+    let at_end = src[pos..].trim().is_empty();
+    if at_end && pos > 0 {
+        // Point at the end of the last line with text, not past it.
+        pos = src.trim_end().len();
+    }
     let rest = &src[pos..];
     let word: String = rest
         .chars()
         .take_while(|c| c.is_alphanumeric() || *c == '_')
         .collect();
     let found = match rest.chars().next() {
+        _ if at_end => "end of input".to_string(),
         Some('\n') | Some('\r') => "end of line".to_string(),
         Some(_) if !word.is_empty() => format!("`{word}`"),
         Some(c) => format!("`{}`", c.escape_debug()),
@@ -140,14 +202,41 @@ fn from_pest(file: SourceId, src: &str, e: pest::error::Error<Rule>, model: bool
         word.len()
     };
     let span = Span::new(file, pos, pos + len);
-    let opens = src.matches('(').count();
-    let closes = src.matches(')').count();
+    // What came just before: `let NAME` without `=`, an open bracket.
+    let before: Vec<&str> = src[..pos].split_whitespace().rev().take(2).collect();
+    let wants_equals = model
+        && before.len() == 2
+        && matches!(
+            before[1],
+            "let" | "point" | "vector" | "form" | "output" | "lagrangian" | "rayleigh"
+        )
+        && before[0]
+            .chars()
+            .all(|c| c.is_alphanumeric() || c == '_' || c == '\'');
+    let unclosed = if pos == rule_pos {
+        open_at_rule_pos
+    } else {
+        unclosed_before(src, pos)
+    };
+    let expected = one_of(&names);
     let mut d = if !model && src.trim().is_empty() {
         Diagnostic::error(span, "empty expression")
     } else if found == "`)`" && expected.contains("operator") {
         Diagnostic::error(span, "unmatched `)`")
-    } else if found == "end of input" && opens > closes {
-        Diagnostic::error(span, "unclosed `(`")
+    } else if rest.starts_with('"') {
+        Diagnostic::error(
+            span,
+            "unterminated description: a string ends with `\"` on the same line",
+        )
+    } else if wants_equals || (before.len() == 1 && before[0] == "lagrangian") {
+        Diagnostic::error(span, format!("expected `=`, found {found}"))
+    } else if let Some((at, c)) = unclosed.filter(|_| {
+        at_end || is_keyword(&word) || expected.contains("operator") || names.is_empty()
+    }) {
+        let close = if c == '(' { ')' } else { '}' };
+        Diagnostic::error(Span::new(file, at, at + 1), format!("unclosed `{c}`"))
+            .label(format!("this `{c}` is never closed"))
+            .note(span, format!("expected `{close}` before {found}"))
     } else {
         Diagnostic::error(span, format!("expected {expected}, found {found}"))
     };
@@ -155,7 +244,9 @@ fn from_pest(file: SourceId, src: &str, e: pest::error::Error<Rule>, model: bool
         d = d.hint(format!(
             "`{word}` is a keyword and starts a new statement; is the expression before it complete?"
         ));
-    } else if model && statement {
+    } else if is_keyword(&word) && expected.contains("a name") {
+        d = d.hint(format!("`{word}` is a keyword and cannot be a name"));
+    } else if model && statement && d.hint.is_none() && d.message.starts_with("expected") {
         d = d.hint(format!("a statement starts with one of: {STATEMENTS}"));
     }
     d
