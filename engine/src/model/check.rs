@@ -532,15 +532,19 @@ impl<'f> Checker<'f> {
         Some(kind)
     }
 
-    /// `dx` is the differential of coordinate `x` unless declared otherwise;
-    /// declaring it is refused, since it would hide the differential.
-    fn check_differential_names(&mut self) {
-        let coords: Vec<String> = self
-            .group_coords
+    /// Group coordinates, then shape coordinates.
+    fn all_coords(&self) -> Vec<String> {
+        self.group_coords
             .iter()
             .chain(&self.shape_coords)
             .cloned()
-            .collect();
+            .collect()
+    }
+
+    /// `dx` is the differential of coordinate `x` unless declared otherwise;
+    /// declaring it is refused, since it would hide the differential.
+    fn check_differential_names(&mut self) {
+        let coords = self.all_coords();
         for c in coords {
             let d = format!("d{c}");
             if let Some(decl) = self.names.get(&d) {
@@ -1129,12 +1133,7 @@ impl<'f> Checker<'f> {
 
     /// `⟨ω, q'⟩` of a one-form.
     fn pairing(&mut self, form: &[ExprId]) -> ExprId {
-        let coords: Vec<String> = self
-            .group_coords
-            .iter()
-            .chain(&self.shape_coords)
-            .cloned()
-            .collect();
+        let coords = self.all_coords();
         let mut terms = Vec::new();
         for (c, &w) in coords.iter().zip(form) {
             let v = self.cas.symbol(Symbol::new(c, 1));
@@ -1202,9 +1201,8 @@ impl<'f> Checker<'f> {
         };
         let span = rhs.map_or(e.span, |r| e.span.to(r.span));
         let vels: Vec<Symbol> = self
-            .group_coords
+            .all_coords()
             .iter()
-            .chain(&self.shape_coords)
             .map(|c| Symbol::new(c, 1))
             .collect();
         let split = self.cas.linear_coefficients(expr, &vels);
@@ -1475,9 +1473,8 @@ impl Scope for Checker<'_> {
             None => {
                 // `dx` is the differential of coordinate `x`.
                 if let Some(c) = name.strip_prefix('d') {
-                    let coords: Vec<&String> =
-                        self.group_coords.iter().chain(&self.shape_coords).collect();
-                    if let Some(i) = coords.iter().position(|q| q.as_str() == c) {
+                    let coords = self.all_coords();
+                    if let Some(i) = coords.iter().position(|q| q == c) {
                         if primes > 0 {
                             return Err(Diagnostic::error(
                                 span,

@@ -447,26 +447,9 @@ fn build_stmt(file: SourceId, p: Pair<'_, Rule>) -> Stmt {
     let span = span_of(file, &p);
     let rule = p.as_rule();
     // Keywords are kept as tokens; drop them.
-    let mut parts = p.into_inner().filter(|q| {
-        !matches!(
-            q.as_rule(),
-            Rule::kw_group
-                | Rule::kw_shape
-                | Rule::kw_param
-                | Rule::kw_let
-                | Rule::kw_point
-                | Rule::kw_vector
-                | Rule::kw_form
-                | Rule::kw_body
-                | Rule::kw_lagrangian
-                | Rule::kw_rayleigh
-                | Rule::kw_damping
-                | Rule::kw_on
-                | Rule::kw_constraint
-                | Rule::kw_drive
-                | Rule::kw_output
-        )
-    });
+    let mut parts = p
+        .into_inner()
+        .filter(|q| !super::is_statement_keyword(q.as_rule()) && q.as_rule() != Rule::kw_on);
     let mut next = || parts.next().expect("statement part");
     let kind = match rule {
         Rule::group_stmt => {

@@ -75,21 +75,8 @@ fn rule_name(r: &Rule) -> &'static str {
         Rule::axis => "a component (`x` or `y`)",
         Rule::header | Rule::kw_model => "`model NAME` (every model file starts with it)",
         Rule::kw_extends => "`extends`",
-        Rule::kw_group
-        | Rule::kw_shape
-        | Rule::kw_param
-        | Rule::kw_let
-        | Rule::kw_point
-        | Rule::kw_vector
-        | Rule::kw_form
-        | Rule::kw_body
-        | Rule::kw_lagrangian
-        | Rule::kw_rayleigh
-        | Rule::kw_damping
-        | Rule::kw_constraint
-        | Rule::kw_drive
-        | Rule::kw_output => "a statement",
         Rule::kw_on => "`on`",
+        r if is_statement_keyword(*r) => "a statement",
         Rule::assign => "`=` or `+=`",
         Rule::drive_mode => "a drive mode (`velocity`, `acceleration` or `torque`)",
         Rule::string => "a \"description\"",
@@ -250,6 +237,27 @@ fn from_pest(file: SourceId, src: &str, e: pest::error::Error<Rule>, model: bool
         d = d.hint(format!("a statement starts with one of: {STATEMENTS}"));
     }
     d
+}
+
+/// Whether a rule is the keyword that starts a statement.
+pub(crate) fn is_statement_keyword(r: Rule) -> bool {
+    matches!(
+        r,
+        Rule::kw_group
+            | Rule::kw_shape
+            | Rule::kw_param
+            | Rule::kw_let
+            | Rule::kw_point
+            | Rule::kw_vector
+            | Rule::kw_form
+            | Rule::kw_body
+            | Rule::kw_lagrangian
+            | Rule::kw_rayleigh
+            | Rule::kw_damping
+            | Rule::kw_constraint
+            | Rule::kw_drive
+            | Rule::kw_output
+    )
 }
 
 /// Whether a word is a reserved statement keyword.
