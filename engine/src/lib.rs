@@ -27,5 +27,6 @@
 
 pub mod cas;
 pub mod diag;
+pub mod mechanics;
 pub mod model;
 pub mod syntax;

@@ -88,11 +88,20 @@ fn model(name: &str) -> String {
 fn check_prints_what_a_model_declares() {
     let (code, out, err) = routh(&["check", &model("chaplygin_beanie")]);
     assert_eq!(code, 0, "{err}");
-    assert!(out.starts_with("model chaplygin_beanie (extends beanie)\n"), "{out}");
-    assert!(out.contains("configuration  SE2(x, y, theta) x shape(phi)"), "{out}");
+    assert!(
+        out.starts_with("model chaplygin_beanie (extends beanie)\n"),
+        "{out}"
+    );
+    assert!(
+        out.contains("configuration  SE2(x, y, theta) x shape(phi)"),
+        "{out}"
+    );
     assert!(out.contains("x'*sin(theta) - y'*cos(theta) = 0"), "{out}");
     assert!(out.contains("phi velocity: phi' = (input)"), "{out}");
-    assert!(out.trim_end().ends_with("chaplygin_beanie.model checks"), "{out}");
+    assert!(
+        out.trim_end().ends_with("chaplygin_beanie.model checks"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -117,5 +126,8 @@ fn check_reports_every_problem_with_its_position() {
     assert!(err.contains("3 problems found"), "{err}");
     let (code, _, err) = routh(&["check", "no/such/file.model"]);
     assert_eq!(code, 2);
-    assert!(err.starts_with("error: cannot read `no/such/file.model`"), "{err}");
+    assert!(
+        err.starts_with("error: cannot read `no/such/file.model`"),
+        "{err}"
+    );
 }

@@ -104,7 +104,10 @@ fn nonholonomic_beanies_have_table_3_constraints() {
     let cases: [(&str, &[&str]); 3] = [
         (
             "beanie_nh_a",
-            &["x'*sin(theta) - y'*cos(theta)", "x'*cos(theta) + y'*sin(theta)"],
+            &[
+                "x'*sin(theta) - y'*cos(theta)",
+                "x'*cos(theta) + y'*sin(theta)",
+            ],
         ),
         ("chaplygin_beanie", &["x'*sin(theta) - y'*cos(theta)"]),
         ("beanie_nh_c", &["x'*cos(theta) + y'*sin(theta)"]),

@@ -36,6 +36,11 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Format::Text)]
         format: Format,
     },
+    /// Derive the reduced objects and equations of a model.
+    Derive {
+        /// The model file, e.g. `models/chaplygin_beanie.model`.
+        model: std::path::PathBuf,
+    },
     /// Parse and check a model file; print what it declares.
     Check {
         /// The model file, e.g. `models/chaplygin_beanie.model`.
@@ -93,6 +98,11 @@ fn parse_var(s: &str) -> Result<Symbol, String> {
 fn run(cli: Cli) -> Result<String, String> {
     let mut cas = Cas::new();
     match cli.command {
+        Command::Derive { model } => {
+            let m = routh::model::load(&model).map_err(|d| d.to_string())?;
+            let red = routh::mechanics::reduce(&m).map_err(|e| e.to_string())?;
+            Ok(routh::mechanics::report::text(&m, &red))
+        }
         Command::Check { model } => {
             let m = routh::model::load(&model).map_err(|d| d.to_string())?;
             Ok(format!("{}ok: {} checks", m.summary(), m.file))

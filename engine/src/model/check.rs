@@ -208,7 +208,10 @@ impl<'f> Checker<'f> {
                 return true; // an extension overrides a parameter's default
             }
             let msg = if prev.kind == kind {
-                format!("{} `{n}` is declared twice", without_article(kind.describe()))
+                format!(
+                    "{} `{n}` is declared twice",
+                    without_article(kind.describe())
+                )
             } else {
                 format!("`{n}` is already {}", prev.kind.describe())
             };
@@ -801,7 +804,11 @@ impl<'f> Checker<'f> {
                 continue;
             }
             let kids = self.cas.children(top);
-            let pending: Vec<ExprId> = kids.iter().copied().filter(|k| !self.depths.contains_key(k)).collect();
+            let pending: Vec<ExprId> = kids
+                .iter()
+                .copied()
+                .filter(|k| !self.depths.contains_key(k))
+                .collect();
             if pending.is_empty() {
                 let d = 1 + kids.iter().map(|k| self.depths[k]).max().unwrap_or(0);
                 self.depths.insert(top, d);

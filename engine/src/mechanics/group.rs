@@ -1,0 +1,230 @@
+//! Symmetry groups as data.
+//!
+//! A group is a table: its dimension, the structure constants of its Lie
+//! algebra (`[e_i, e_j] = Σ_k c_ijᵏ e_k`), and three formulas in the
+//! conventional coordinates — the body velocity `ξ = g⁻¹ġ`, the left action
+//! of `h` on `g`, and the infinitesimal generators `(e_a)_Q`. Formulas are
+//! written in the expression syntax and instantiated with the model's own
+//! coordinate names, so adding SE(3) or SO(3) is adding a table.
+//!
+//! Conventions (THEORY.md): SE(2) body velocity
+//! `ξ = (ẋ cosθ + ẏ sinθ, −ẋ sinθ + ẏ cosθ, θ̇)`, bracket
+//! `[ξ, η] = (ξ_y η_θ − ξ_θ η_y, ξ_θ η_x − ξ_x η_θ, 0)`, left action
+//! `(x, y, θ) ↦ (a₁ + x cosα − y sinα, a₂ + x sinα + y cosα, α + θ)`.
+
+use crate::cas::{Cas, CasError, ExprId, Matrix, Symbol};
+use crate::model::GroupKind;
+use crate::syntax::parse_expr;
+
+/// The table of one group.
+#[derive(Debug, Clone)]
+pub struct GroupTable {
+    /// The group.
+    pub kind: GroupKind,
+    /// Conventional coordinate names used in the formulas below.
+    pub coords: Vec<String>,
+    /// Structure constants: `(i, j, k, c)` for `[e_i, e_j] ∋ c e_k`, `i < j`.
+    pub structure: Vec<(usize, usize, usize, i64)>,
+    /// `ξ_a` in terms of coordinates and velocities (primes).
+    pub body_velocity: Vec<String>,
+    /// `(h·g)_i` in terms of coordinates and `h1 … hn`.
+    pub action: Vec<String>,
+    /// Generators: `generator[i][a]` is component `i` of `(e_a)_Q`.
+    pub generator: Vec<Vec<String>>,
+}
+
+fn strings(xs: &[&str]) -> Vec<String> {
+    xs.iter().map(|s| s.to_string()).collect()
+}
+
+/// The table of a group.
+pub fn table(kind: GroupKind) -> GroupTable {
+    match kind {
+        GroupKind::SE2 => GroupTable {
+            kind,
+            coords: strings(&["x", "y", "theta"]),
+            // [e_y, e_θ] = e_x, [e_θ, e_x] = e_y, i.e. [e_x, e_θ] = -e_y.
+            structure: vec![(1, 2, 0, 1), (0, 2, 1, -1)],
+            body_velocity: strings(&[
+                "x'*cos(theta) + y'*sin(theta)",
+                "-x'*sin(theta) + y'*cos(theta)",
+                "theta'",
+            ]),
+            action: strings(&[
+                "h1 + x*cos(h3) - y*sin(h3)",
+                "h2 + x*sin(h3) + y*cos(h3)",
+                "h3 + theta",
+            ]),
+            generator: vec![
+                strings(&["1", "0", "-y"]),
+                strings(&["0", "1", "x"]),
+                strings(&["0", "0", "1"]),
+            ],
+        },
+        GroupKind::SO2 => GroupTable {
+            kind,
+            coords: strings(&["theta"]),
+            structure: vec![],
+            body_velocity: strings(&["theta'"]),
+            action: strings(&["h1 + theta"]),
+            generator: vec![strings(&["1"])],
+        },
+        GroupKind::R(n) => {
+            let coords: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
+            GroupTable {
+                kind,
+                body_velocity: coords.iter().map(|c| format!("{c}'")).collect(),
+                action: coords
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| format!("h{} + {c}", i + 1))
+                    .collect(),
+                generator: (0..n)
+                    .map(|i| {
+                        (0..n)
+                            .map(|a| if i == a { "1" } else { "0" }.into())
+                            .collect()
+                    })
+                    .collect(),
+                coords,
+                structure: vec![],
+            }
+        }
+    }
+}
+
+/// A group instantiated on a model's coordinates.
+pub struct Group {
+    /// The table.
+    pub table: GroupTable,
+    /// The model's names for the coordinates.
+    pub coords: Vec<String>,
+    /// `ξ` as expressions in the model's coordinates and velocities.
+    pub body_velocity: Vec<ExprId>,
+    /// `h·g`, with `h` the symbols [`Group::h`].
+    pub action: Vec<ExprId>,
+    /// The symbols of `h`.
+    pub h: Vec<Symbol>,
+    /// `(e_a)_Q` components over the group coordinates (`dim × dim`).
+    pub generator: Matrix,
+    /// `ġ = T(g) ξ` (`dim × dim`).
+    pub reconstruction: Matrix,
+}
+
+/// The name of the `i`-th symbol of the acting element (not writable in a
+/// model file, so it never clashes with a model's names).
+fn h_name(i: usize) -> String {
+    format!("h#{}", i + 1)
+}
+
+impl Group {
+    /// Instantiates the table of `kind` on coordinates named `coords`.
+    pub fn new(cas: &mut Cas, kind: GroupKind, coords: &[String]) -> Result<Group, CasError> {
+        let table = table(kind);
+        let n = table.coords.len();
+        assert_eq!(coords.len(), n, "coordinates match the group");
+        // Renaming: conventional coordinate (and velocity) -> the model's.
+        let mut map = Vec::new();
+        for (conv, own) in table.coords.iter().zip(coords) {
+            for primes in 0..2 {
+                let a = cas.symbol(Symbol::new(conv, primes));
+                let b = cas.symbol(Symbol::new(own, primes));
+                map.push((a, b));
+            }
+        }
+        let h: Vec<Symbol> = (0..n).map(|i| Symbol::new(&h_name(i), 0)).collect();
+        for (i, hs) in h.iter().enumerate() {
+            let a = cas.symbol(Symbol::new(&format!("h{}", i + 1), 0));
+            let b = cas.symbol(hs.clone());
+            map.push((a, b));
+        }
+        let inst = |cas: &mut Cas, src: &str| -> Result<ExprId, CasError> {
+            // The tables are fixed text; a parse failure is a bug in them.
+            let e = parse_expr(cas, src).unwrap_or_else(|e| panic!("group table `{src}`: {e}"));
+            let e = cas.subst(e, &map);
+            cas.simplify(e)
+        };
+        let body_velocity = table
+            .body_velocity
+            .iter()
+            .map(|s| inst(cas, s))
+            .collect::<Result<Vec<_>, _>>()?;
+        let action = table
+            .action
+            .iter()
+            .map(|s| inst(cas, s))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut gen = Vec::with_capacity(n * n);
+        for row in &table.generator {
+            for s in row {
+                gen.push(inst(cas, s)?);
+            }
+        }
+        let generator = Matrix::new(n, n, gen);
+        // T(g) is the inverse of ∂ξ/∂ġ.
+        let vels: Vec<Symbol> = coords.iter().map(|c| Symbol::new(c, 1)).collect();
+        let jac = Matrix::jacobian(cas, &body_velocity, &vels)?;
+        let reconstruction = jac.inverse(cas)?;
+        Ok(Group {
+            table,
+            coords: coords.to_vec(),
+            body_velocity,
+            action,
+            h,
+            generator,
+            reconstruction,
+        })
+    }
+
+    /// The dimension.
+    pub fn dim(&self) -> usize {
+        self.coords.len()
+    }
+
+    /// `[ξ, η]` from the structure constants.
+    pub fn bracket(&self, cas: &mut Cas, xi: &[ExprId], eta: &[ExprId]) -> Vec<ExprId> {
+        let n = self.dim();
+        let mut out: Vec<Vec<ExprId>> = vec![Vec::new(); n];
+        for &(i, j, k, c) in &self.table.structure {
+            // c (ξ_i η_j − ξ_j η_i) e_k
+            let a = cas.mul2(xi[i], eta[j]);
+            let b = cas.mul2(xi[j], eta[i]);
+            let d = cas.sub(a, b);
+            let ci = cas.int(c);
+            out[k].push(cas.mul2(ci, d));
+        }
+        out.into_iter().map(|t| cas.add(&t)).collect()
+    }
+
+    /// `ad*_ξ p`, defined by `⟨ad*_ξ p, η⟩ = ⟨p, [ξ, η]⟩`.
+    pub fn ad_star(&self, cas: &mut Cas, xi: &[ExprId], p: &[ExprId]) -> Vec<ExprId> {
+        let n = self.dim();
+        let zero = cas.zero();
+        let one = cas.one();
+        (0..n)
+            .map(|j| {
+                let mut e = vec![zero; n];
+                e[j] = one;
+                let b = self.bracket(cas, xi, &e);
+                let terms: Vec<ExprId> =
+                    b.iter().zip(p).map(|(&bi, &pi)| cas.mul2(bi, pi)).collect();
+                cas.add(&terms)
+            })
+            .collect()
+    }
+
+    /// The substitution `g ↦ h·g`, `ġ ↦ d/dt(h·g)` (for constant `h`).
+    pub fn action_map(&self, cas: &mut Cas) -> Vec<(ExprId, ExprId)> {
+        let mut map = Vec::new();
+        let coords = self.coords.clone();
+        let is_coord = |s: &Symbol| coords.iter().any(|c| **c == *s.name);
+        for (c, &a) in self.coords.iter().zip(&self.action) {
+            let q = cas.symbol(Symbol::new(c, 0));
+            let v = cas.symbol(Symbol::new(c, 1));
+            let av = cas.time_derivative(a, &is_coord);
+            map.push((q, a));
+            map.push((v, av));
+        }
+        map
+    }
+}

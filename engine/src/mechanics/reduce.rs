@@ -1,0 +1,928 @@
+//! Lagrangian reduction of a checked model: every object of THEORY.md.
+
+use std::collections::BTreeMap;
+
+use super::group::Group;
+use crate::cas::{Cas, CasError, ExprId, Matrix, Symbol};
+use crate::model::{DriveMode, Model};
+
+/// Why a model cannot be reduced.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReduceError {
+    /// What is wrong.
+    pub message: String,
+    /// How to fix it, where a hint helps.
+    pub hint: Option<String>,
+}
+
+impl std::fmt::Display for ReduceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "error: {}", self.message)?;
+        if let Some(h) = &self.hint {
+            write!(f, "\n  = hint: {h}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for ReduceError {}
+
+impl From<CasError> for ReduceError {
+    fn from(e: CasError) -> ReduceError {
+        ReduceError {
+            message: format!("the derivation failed: {e}"),
+            hint: None,
+        }
+    }
+}
+
+fn fail<T>(message: impl Into<String>, hint: Option<&str>) -> Result<T, ReduceError> {
+    Err(ReduceError {
+        message: message.into(),
+        hint: hint.map(String::from),
+    })
+}
+
+/// The thesis's Table 1 classification.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Case {
+    /// No constraints.
+    Unconstrained,
+    /// The constraints determine `ξ` from the shape velocities.
+    PurelyKinematic,
+    /// The constraints leave the mechanical connection's horizontal motions
+    /// alone (`ω_g A_mech = ω_r`): they act only through the momenta.
+    HorizontalSymmetries,
+    /// Everything else.
+    GeneralPrincipalBundle,
+}
+
+impl Case {
+    /// The name used in reports and JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Case::Unconstrained => "unconstrained",
+            Case::PurelyKinematic => "purely kinematic",
+            Case::HorizontalSymmetries => "horizontal symmetries",
+            Case::GeneralPrincipalBundle => "general principal bundle",
+        }
+    }
+}
+
+/// A connection's curvature `DA(∂_i, ∂_j)` for every pair `i < j` of shape
+/// coordinates (a Lie algebra element each).
+pub type Curvature = Vec<((usize, usize), Vec<ExprId>)>;
+
+/// The reduced equations of motion as a first-order system.
+#[derive(Debug, Clone)]
+pub struct Equations {
+    /// The state: group coordinates, momenta, shape coordinates, then the
+    /// velocities of shape coordinates driven by acceleration or torque.
+    pub state: Vec<Symbol>,
+    /// The free inputs: `u_r` (a shape velocity or acceleration) or `tau_r`.
+    pub inputs: Vec<Symbol>,
+    /// The time derivative of each state, in time, state, inputs and
+    /// parameters.
+    pub rhs: Vec<ExprId>,
+    /// The body velocity `ξ` in the same terms.
+    pub xi: Vec<ExprId>,
+}
+
+/// Everything derived from one model.
+pub struct Reduction {
+    /// The workspace holding every expression below.
+    pub cas: Cas,
+    /// The group, instantiated on the model's coordinates.
+    pub group: Group,
+    /// Body velocity symbols `xi_<coord>`.
+    pub xi: Vec<Symbol>,
+    /// Momentum symbols (`p_<coord>`, or `p_1 …` with constraints).
+    pub momenta: Vec<Symbol>,
+    /// G-invariance verdicts (`None`: the model has no such part).
+    pub invariant_lagrangian: Option<bool>,
+    /// See above.
+    pub invariant_rayleigh: Option<bool>,
+    /// See above.
+    pub invariant_constraints: Option<bool>,
+    /// Table 1.
+    pub case: Case,
+    /// `l(ξ, r, ṙ)`.
+    pub reduced_lagrangian: Option<ExprId>,
+    /// `I_loc`.
+    pub locked_inertia: Option<Matrix>,
+    /// `B = ∂²l/∂ξ∂ṙ`.
+    pub coupling: Option<Matrix>,
+    /// `m(r) = ∂²l/∂ṙ∂ṙ`.
+    pub shape_metric: Option<Matrix>,
+    /// `m − Bᵀ I_loc⁻¹ B`.
+    pub reduced_shape_metric: Option<Matrix>,
+    /// `V(r)` (`l = ½ vᵀ M v − V`).
+    pub potential: Option<ExprId>,
+    /// `A_mech = I_loc⁻¹ B`.
+    pub mechanical_connection: Option<Matrix>,
+    /// `p = ∂l/∂ξ` in `ξ, r, ṙ`.
+    pub body_momentum: Option<Vec<ExprId>>,
+    /// `J`, the spatial momentum, in `q, q'`.
+    pub spatial_momentum: Option<Vec<ExprId>>,
+    /// `R(ξ, r, ṙ)`.
+    pub reduced_rayleigh: Option<ExprId>,
+    /// `V_loc = −∂²R/∂ξ∂ξ` (the thesis's sign).
+    pub viscosity_tensor: Option<Matrix>,
+    /// `C = ∂²R/∂ξ∂ṙ`.
+    pub viscous_coupling: Option<Matrix>,
+    /// `A_Stokes = V_hess⁻¹ C`.
+    pub stokes_connection: Option<Matrix>,
+    /// `I_loc V_hess⁻¹`.
+    pub reynolds_tensor: Option<Matrix>,
+    /// Body force `F = −∂R/∂ξ` in `ξ, r, ṙ`.
+    pub body_force: Option<Vec<ExprId>>,
+    /// `ω_g(r)` (`k × dim G`).
+    pub constraint_group_form: Option<Matrix>,
+    /// `ω_r(r)` (`k × dim M`).
+    pub constraint_shape_form: Option<Matrix>,
+    /// Basis `f_α` of `𝔤^S`, as columns.
+    pub constraint_basis: Option<Matrix>,
+    /// `A_nh` (or the kinematic connection when ξ is determined).
+    pub nonholonomic_connection: Option<Matrix>,
+    /// `Ĩ⁻¹`.
+    pub momentum_inverse: Option<Matrix>,
+    /// `DA` of each connection present, keyed `mechanical`, `stokes`,
+    /// `nonholonomic`.
+    pub curvature: BTreeMap<&'static str, Curvature>,
+    /// The first-order system.
+    pub equations: Equations,
+}
+
+/// Names that do not clash with the model's.
+fn fresh(model: &Model, base: String) -> String {
+    let taken = |n: &str| {
+        model.coordinates().iter().any(|c| c == n) || model.params.iter().any(|p| p.name == n)
+    };
+    let mut name = base;
+    while taken(&name) {
+        name.push('_');
+    }
+    name
+}
+
+struct Ctx<'m> {
+    model: &'m Model,
+    cas: Cas,
+    group: Group,
+    /// `g → e`, `ġ → ξ`.
+    to_body: Vec<(ExprId, ExprId)>,
+    xi: Vec<Symbol>,
+    rdot: Vec<Symbol>,
+    r: Vec<Symbol>,
+}
+
+impl Ctx<'_> {
+    fn sym(&mut self, s: &Symbol) -> ExprId {
+        self.cas.symbol(s.clone())
+    }
+
+    fn simp(&mut self, e: ExprId) -> Result<ExprId, ReduceError> {
+        Ok(self.cas.simplify(e)?)
+    }
+
+    fn is_zero(&mut self, e: ExprId) -> Result<bool, ReduceError> {
+        Ok(self.cas.is_zero(e)?)
+    }
+
+    /// `e` at the identity, with group velocities replaced by `ξ`.
+    fn at_identity(&mut self, e: ExprId) -> Result<ExprId, ReduceError> {
+        let map = self.to_body.clone();
+        let s = self.cas.subst(e, &map);
+        self.simp(s)
+    }
+
+    /// Whether `e(h·q, h·q') = e(q, q')`; if not, an error naming the part.
+    fn invariance(&mut self, e: ExprId, what: &str) -> Result<(), ReduceError> {
+        let map = self.group.action_map(&mut self.cas);
+        let moved = self.cas.subst(e, &map);
+        let d = self.cas.sub(moved, e);
+        if self.is_zero(d)? {
+            return Ok(());
+        }
+        // Name the term: the one whose removal makes the rest invariant, or
+        // failing that the first term that is not invariant on its own.
+        let terms = additive_terms(&mut self.cas, e)?;
+        let mut culprit = None;
+        for &t in &terms {
+            let rest = self.cas.sub(e, t);
+            let mr = self.cas.subst(rest, &map);
+            let dr = self.cas.sub(mr, rest);
+            if self.is_zero(dr)? {
+                culprit = Some(t);
+                break;
+            }
+        }
+        if culprit.is_none() {
+            for &t in &terms {
+                let mt = self.cas.subst(t, &map);
+                let dt = self.cas.sub(mt, t);
+                if !self.is_zero(dt)? {
+                    culprit = Some(t);
+                    break;
+                }
+            }
+        }
+        let term = culprit.map_or_else(|| self.cas.to_text(e), |t| self.cas.to_text(t));
+        fail(
+            format!(
+                "{what} of model `{}` is not {}-invariant: the term `{term}` changes under the group action",
+                self.model.name,
+                self.model.group.name()
+            ),
+            Some("reduction needs a symmetric model: the group coordinates may enter only through the symmetry (e.g. body velocities); remove or rewrite the term"),
+        )
+    }
+
+    /// The Hessian of `e` in `vars` and a check that `e` is a quadratic
+    /// form in them (no constant or linear part left over).
+    fn quadratic(
+        &mut self,
+        e: ExprId,
+        vars: &[Symbol],
+        what: &str,
+    ) -> Result<(Matrix, ExprId), ReduceError> {
+        let h = Matrix::hessian(&mut self.cas, e, vars)?;
+        for &x in h.entries() {
+            let free = self.cas.free_symbols(x);
+            if let Some(v) = free.iter().find(|s| vars.contains(s)) {
+                return fail(
+                    format!("{what} is not quadratic in the velocities (its second derivatives depend on `{v}`)"),
+                    Some("routh reduces kinetic energies ½ vᵀ M(r) v minus a shape potential, and quadratic Rayleigh functions"),
+                );
+            }
+        }
+        // e − ½ vᵀ H v must be free of the velocities.
+        let vs: Vec<ExprId> = vars.iter().map(|v| self.sym(v)).collect();
+        let mut terms = Vec::new();
+        for i in 0..vars.len() {
+            for j in 0..vars.len() {
+                let t = self.cas.mul(&[h.get(i, j), vs[i], vs[j]]);
+                terms.push(t);
+            }
+        }
+        let q = self.cas.add(&terms);
+        let half = self.cas.rational(1, 2);
+        let hq = self.cas.mul2(half, q);
+        let rest = self.cas.sub(e, hq);
+        let rest = self.simp(rest)?;
+        let free = self.cas.free_symbols(rest);
+        if let Some(v) = free.iter().find(|s| vars.contains(s)) {
+            return fail(
+                format!("{what} has a term linear in the velocity `{v}`"),
+                Some("routh reduces kinetic energies ½ vᵀ M(r) v minus a shape potential; gyroscopic terms are not supported"),
+            );
+        }
+        Ok((h, rest))
+    }
+}
+
+/// The additive terms of an expression, distributing one level of
+/// products over sums.
+fn additive_terms(cas: &mut Cas, e: ExprId) -> Result<Vec<ExprId>, CasError> {
+    use crate::cas::Node;
+    let e = cas.simplify(e)?;
+    Ok(match cas.node(e).clone() {
+        Node::Add(ts) => ts.to_vec(),
+        Node::Mul(fs) => {
+            let pos = fs.iter().position(|&f| matches!(cas.node(f), Node::Add(_)));
+            match pos {
+                Some(i) => {
+                    let Node::Add(ts) = cas.node(fs[i]).clone() else {
+                        unreachable!()
+                    };
+                    let others: Vec<ExprId> = fs
+                        .iter()
+                        .enumerate()
+                        .filter(|&(j, _)| j != i)
+                        .map(|(_, &f)| f)
+                        .collect();
+                    ts.iter()
+                        .map(|&t| {
+                            let mut f = others.clone();
+                            f.push(t);
+                            cas.mul(&f)
+                        })
+                        .collect()
+                }
+                None => vec![e],
+            }
+        }
+        _ => vec![e],
+    })
+}
+
+/// Sub-block of a matrix.
+fn block(m: &Matrix, rows: std::ops::Range<usize>, cols: std::ops::Range<usize>) -> Matrix {
+    let data: Vec<ExprId> = rows
+        .clone()
+        .flat_map(|i| cols.clone().map(move |j| (i, j)))
+        .map(|(i, j)| m.get(i, j))
+        .collect();
+    Matrix::new(rows.len(), cols.len(), data)
+}
+
+fn column(m: &Matrix, j: usize) -> Vec<ExprId> {
+    (0..m.rows()).map(|i| m.get(i, j)).collect()
+}
+
+fn mat_vec(cas: &mut Cas, m: &Matrix, v: &[ExprId]) -> Vec<ExprId> {
+    (0..m.rows())
+        .map(|i| {
+            let t: Vec<ExprId> = (0..m.cols()).map(|j| cas.mul2(m.get(i, j), v[j])).collect();
+            cas.add(&t)
+        })
+        .collect()
+}
+
+fn neg(cas: &mut Cas, m: &Matrix) -> Result<Matrix, CasError> {
+    let minus = cas.int(-1);
+    m.scale(cas, minus)
+}
+
+/// Reduces a model.
+pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
+    let mut cas = Cas::new();
+    // Expressions are rebuilt in a fresh workspace (the model's stays
+    // untouched) by printing and parsing nothing: copy through text would
+    // lose sharing, so translate node by node.
+    let tr = |cas: &mut Cas, e: ExprId| copy_expr(&model.cas, cas, e);
+    let group = Group::new(&mut cas, model.group, &model.group_coords)?;
+    let n = group.dim();
+    let xi: Vec<Symbol> = model
+        .group_coords
+        .iter()
+        .map(|c| Symbol::new(&fresh(model, format!("xi_{c}")), 0))
+        .collect();
+    let r: Vec<Symbol> = model
+        .shape_coords
+        .iter()
+        .map(|c| Symbol::new(c, 0))
+        .collect();
+    let rdot: Vec<Symbol> = model
+        .shape_coords
+        .iter()
+        .map(|c| Symbol::new(c, 1))
+        .collect();
+    let mut to_body = Vec::new();
+    for (c, x) in model.group_coords.iter().zip(&xi) {
+        let q = cas.symbol(Symbol::new(c, 0));
+        let v = cas.symbol(Symbol::new(c, 1));
+        let z = cas.zero();
+        let xs = cas.symbol(x.clone());
+        to_body.push((q, z));
+        to_body.push((v, xs));
+    }
+    let mut cx = Ctx {
+        model,
+        cas,
+        group,
+        to_body,
+        xi: xi.clone(),
+        rdot: rdot.clone(),
+        r: r.clone(),
+    };
+    let lagrangian = model.lagrangian.map(|e| tr(&mut cx.cas, e));
+    let rayleigh = model.rayleigh.map(|e| tr(&mut cx.cas, e));
+    let constraints: Vec<ExprId> = model
+        .constraints
+        .iter()
+        .map(|c| tr(&mut cx.cas, c.expr))
+        .collect();
+
+    // Invariance.
+    if let Some(l) = lagrangian {
+        cx.invariance(l, "the Lagrangian")?;
+    }
+    if let Some(rf) = rayleigh {
+        cx.invariance(rf, "the Rayleigh function")?;
+    }
+    for (i, &c) in constraints.iter().enumerate() {
+        cx.invariance(c, &format!("constraint {}", i + 1))?;
+    }
+    let vars: Vec<Symbol> = xi.iter().chain(&rdot).cloned().collect();
+
+    // Kinetic part.
+    let mut red = Reduction {
+        cas: Cas::new(),
+        group: Group::new(&mut cx.cas, model.group, &model.group_coords)?,
+        xi: xi.clone(),
+        momenta: Vec::new(),
+        invariant_lagrangian: lagrangian.map(|_| true),
+        invariant_rayleigh: rayleigh.map(|_| true),
+        invariant_constraints: (!constraints.is_empty()).then_some(true),
+        case: Case::Unconstrained,
+        reduced_lagrangian: None,
+        locked_inertia: None,
+        coupling: None,
+        shape_metric: None,
+        reduced_shape_metric: None,
+        potential: None,
+        mechanical_connection: None,
+        body_momentum: None,
+        spatial_momentum: None,
+        reduced_rayleigh: None,
+        viscosity_tensor: None,
+        viscous_coupling: None,
+        stokes_connection: None,
+        reynolds_tensor: None,
+        body_force: None,
+        constraint_group_form: None,
+        constraint_shape_form: None,
+        constraint_basis: None,
+        nonholonomic_connection: None,
+        momentum_inverse: None,
+        curvature: BTreeMap::new(),
+        equations: Equations {
+            state: Vec::new(),
+            inputs: Vec::new(),
+            rhs: Vec::new(),
+            xi: Vec::new(),
+        },
+    };
+    let m_dim = r.len();
+    let mut inertia_inv = None;
+    if let Some(l) = lagrangian {
+        let lr = cx.at_identity(l)?;
+        let (h, rest) = cx.quadratic(lr, &vars, "the Lagrangian")?;
+        let i_loc = block(&h, 0..n, 0..n);
+        let b = block(&h, 0..n, n..n + m_dim);
+        let ms = block(&h, n..n + m_dim, n..n + m_dim);
+        let inv = match i_loc.inverse(&mut cx.cas) {
+            Ok(i) => i,
+            Err(CasError::Singular) => return fail(
+                "the locked inertia tensor is singular: some group direction carries no inertia",
+                Some("every group coordinate must move some mass or inertia in the Lagrangian"),
+            ),
+            Err(e) => return Err(e.into()),
+        };
+        let a = inv.mul(&mut cx.cas, &b)?;
+        let bt_a = b.transpose().mul(&mut cx.cas, &a)?;
+        let nb = neg(&mut cx.cas, &bt_a)?;
+        let rsm = ms.add(&mut cx.cas, &nb)?;
+        let xs: Vec<ExprId> = xi.iter().map(|s| cx.cas.symbol(s.clone())).collect();
+        let rds: Vec<ExprId> = rdot.iter().map(|s| cx.cas.symbol(s.clone())).collect();
+        let ix = mat_vec(&mut cx.cas, &i_loc, &xs);
+        let br = mat_vec(&mut cx.cas, &b, &rds);
+        let mut p = Vec::with_capacity(n);
+        for (a1, b1) in ix.iter().zip(&br) {
+            let s = cx.cas.add2(*a1, *b1);
+            p.push(cx.simp(s)?);
+        }
+        // Spatial momentum J_a = Σ_i ∂L/∂q̇_i (e_a)_Q^i.
+        let mut j = Vec::with_capacity(n);
+        for a_idx in 0..n {
+            let mut t = Vec::new();
+            for (i, c) in model.group_coords.iter().enumerate() {
+                let d = cx.cas.diff(l, &Symbol::new(c, 1));
+                t.push(cx.cas.mul2(d, cx.group.generator.get(i, a_idx)));
+            }
+            let s = cx.cas.add(&t);
+            j.push(cx.simp(s)?);
+        }
+        let minus = cx.cas.int(-1);
+        let v = cx.cas.mul2(minus, rest);
+        red.potential = Some(cx.simp(v)?);
+        red.reduced_lagrangian = Some(lr);
+        red.locked_inertia = Some(i_loc);
+        red.coupling = Some(b);
+        red.shape_metric = Some(ms);
+        red.reduced_shape_metric = Some(rsm);
+        red.mechanical_connection = Some(a);
+        red.body_momentum = Some(p);
+        red.spatial_momentum = Some(j);
+        inertia_inv = Some(inv);
+    }
+
+    // Dissipation.
+    let mut v_hess_inv = None;
+    if let Some(rf) = rayleigh {
+        let rr = cx.at_identity(rf)?;
+        let (h, rest) = cx.quadratic(rr, &vars, "the Rayleigh function")?;
+        if !cx.is_zero(rest)? {
+            let t = cx.cas.to_text(rest);
+            return fail(
+                format!("the Rayleigh function has a part without velocities: `{t}`"),
+                Some("a Rayleigh function is a quadratic form in the velocities"),
+            );
+        }
+        let vh = block(&h, 0..n, 0..n);
+        let c = block(&h, 0..n, n..n + m_dim);
+        let mut f = Vec::with_capacity(n);
+        for x in &xi {
+            let d = cx.cas.diff(rr, x);
+            let nd = cx.cas.neg(d);
+            f.push(cx.simp(nd)?);
+        }
+        let det = vh.det(&mut cx.cas)?;
+        if !cx.is_zero(det)? {
+            let inv = vh.inverse(&mut cx.cas)?;
+            red.stokes_connection = Some(inv.mul(&mut cx.cas, &c)?);
+            if let Some(i_loc) = &red.locked_inertia {
+                red.reynolds_tensor = Some(i_loc.mul(&mut cx.cas, &inv)?);
+            }
+            v_hess_inv = Some(inv);
+        }
+        red.viscosity_tensor = Some(neg(&mut cx.cas, &vh)?);
+        red.viscous_coupling = Some(c);
+        red.reduced_rayleigh = Some(rr);
+        red.body_force = Some(f);
+    }
+
+    // Constraints.
+    let mut kinematic: Option<Matrix> = None;
+    if !constraints.is_empty() {
+        let k = constraints.len();
+        let mut wg = Vec::with_capacity(k * n);
+        let mut wr = Vec::with_capacity(k * m_dim);
+        for &c in &constraints {
+            let cb = cx.at_identity(c)?;
+            let Some((coef, rest)) = cx.cas.linear_coefficients(cb, &vars)? else {
+                return fail("a constraint is not linear in the body velocities", None);
+            };
+            if !cx.is_zero(rest)? {
+                return fail(
+                    "a constraint is not homogeneous in the body velocities",
+                    None,
+                );
+            }
+            wg.extend_from_slice(&coef[..n]);
+            wr.extend_from_slice(&coef[n..]);
+        }
+        let wg = Matrix::new(k, n, wg);
+        let wr = Matrix::new(k, m_dim, wr);
+        let rank = wg.rank(&mut cx.cas)?;
+        if rank < k {
+            return fail(
+                "the constraints are dependent at the identity (or restrict the shape velocities alone)",
+                Some("drop the redundant constraint; shape velocities are inputs and cannot be constrained"),
+            );
+        }
+        if rank == n {
+            let inv = wg.inverse(&mut cx.cas)?;
+            kinematic = Some(inv.mul(&mut cx.cas, &wr)?);
+            red.case = Case::PurelyKinematic;
+        } else {
+            let Some(i_loc) = red.locked_inertia.clone() else {
+                return fail(
+                    "constraints that leave the group motion free need a Lagrangian",
+                    Some("without inertia only constraints that determine ξ (purely kinematic) are supported"),
+                );
+            };
+            let basis = wg.nullspace(&mut cx.cas)?;
+            let s = basis.len();
+            let mut fdata = vec![cx.cas.zero(); n * s];
+            for (a, v) in basis.iter().enumerate() {
+                for i in 0..n {
+                    fdata[i * s + a] = v.get(i, 0);
+                }
+            }
+            let fmat = Matrix::new(n, s, fdata);
+            let ft_i = fmat.transpose().mul(&mut cx.cas, &i_loc)?;
+            let b = red.coupling.clone().expect("a Lagrangian gives B");
+            let ft_b = fmat.transpose().mul(&mut cx.cas, &b)?;
+            // M = [ω_g; Fᵀ I], ξ = M⁻¹([−ω_r; −Fᵀ B] ṙ + [0; 1] p).
+            let mut mrows = Vec::new();
+            for i in 0..k {
+                mrows.push((0..n).map(|j| wg.get(i, j)).collect::<Vec<_>>());
+            }
+            for i in 0..s {
+                mrows.push((0..n).map(|j| ft_i.get(i, j)).collect::<Vec<_>>());
+            }
+            let mm = Matrix::from_rows(mrows);
+            let minv = mm.inverse(&mut cx.cas)?;
+            let mut rrows = Vec::new();
+            for i in 0..k {
+                rrows.push((0..m_dim).map(|j| wr.get(i, j)).collect::<Vec<_>>());
+            }
+            for i in 0..s {
+                rrows.push((0..m_dim).map(|j| ft_b.get(i, j)).collect::<Vec<_>>());
+            }
+            let a_nh = minv.mul(&mut cx.cas, &Matrix::from_rows(rrows))?;
+            let mut prow = vec![vec![cx.cas.zero(); s]; n];
+            let one = cx.cas.one();
+            for a in 0..s {
+                prow[k + a][a] = one;
+            }
+            let inv_t = minv.mul(&mut cx.cas, &Matrix::from_rows(prow))?;
+            // Table 1: horizontal symmetries when ω_g A_mech = ω_r.
+            let a_mech = red
+                .mechanical_connection
+                .clone()
+                .expect("a Lagrangian gives A");
+            let wa = wg.mul(&mut cx.cas, &a_mech)?;
+            let mut horizontal = true;
+            for (x, y) in wa.entries().to_vec().iter().zip(wr.entries().to_vec()) {
+                let d = cx.cas.sub(*x, y);
+                if !cx.is_zero(d)? {
+                    horizontal = false;
+                    break;
+                }
+            }
+            red.case = if horizontal {
+                Case::HorizontalSymmetries
+            } else {
+                Case::GeneralPrincipalBundle
+            };
+            red.constraint_basis = Some(fmat);
+            red.nonholonomic_connection = Some(a_nh);
+            red.momentum_inverse = Some(inv_t);
+        }
+        red.constraint_group_form = Some(wg);
+        red.constraint_shape_form = Some(wr);
+        if let Some(kin) = &kinematic {
+            red.nonholonomic_connection = Some(kin.clone());
+        }
+    }
+
+    // Curvatures.
+    let conns: Vec<(&'static str, Option<Matrix>)> = vec![
+        ("mechanical", red.mechanical_connection.clone()),
+        ("stokes", red.stokes_connection.clone()),
+        ("nonholonomic", red.nonholonomic_connection.clone()),
+    ];
+    for (name, conn) in conns {
+        if let Some(a) = conn {
+            if m_dim >= 2 {
+                let c = curvature(&mut cx, &a)?;
+                red.curvature.insert(name, c);
+            }
+        }
+    }
+
+    red.equations = equations(&mut cx, &mut red, inertia_inv, v_hess_inv, kinematic)?;
+    red.group = cx.group;
+    red.cas = cx.cas;
+    Ok(red)
+}
+
+/// `DA(∂_i, ∂_j) = ∂A_j/∂r^i − ∂A_i/∂r^j − [A_i, A_j]`.
+fn curvature(cx: &mut Ctx<'_>, a: &Matrix) -> Result<Curvature, ReduceError> {
+    let m = a.cols();
+    let mut out = Vec::new();
+    for i in 0..m {
+        for j in i + 1..m {
+            let ai = column(a, i);
+            let aj = column(a, j);
+            let br = cx.group.bracket(&mut cx.cas, &ai, &aj);
+            let ri = cx.r[i].clone();
+            let rj = cx.r[j].clone();
+            let mut v = Vec::with_capacity(a.rows());
+            for k in 0..a.rows() {
+                let d1 = cx.cas.diff(aj[k], &ri);
+                let d2 = cx.cas.diff(ai[k], &rj);
+                let s = cx.cas.sub(d1, d2);
+                let s = cx.cas.sub(s, br[k]);
+                v.push(cx.simp(s)?);
+            }
+            out.push(((i, j), v));
+        }
+    }
+    Ok(out)
+}
+
+/// Copies an expression from one workspace into another.
+pub fn copy_expr(from: &Cas, to: &mut Cas, e: ExprId) -> ExprId {
+    use crate::cas::Node;
+    let mut memo: std::collections::HashMap<ExprId, ExprId> = std::collections::HashMap::new();
+    let mut stack = vec![e];
+    while let Some(&top) = stack.last() {
+        if memo.contains_key(&top) {
+            stack.pop();
+            continue;
+        }
+        let kids = from.children(top);
+        let pending: Vec<ExprId> = kids
+            .iter()
+            .copied()
+            .filter(|k| !memo.contains_key(k))
+            .collect();
+        if !pending.is_empty() {
+            stack.extend(pending);
+            continue;
+        }
+        let out = match from.node(top).clone() {
+            Node::Num(q) => to.num(q),
+            Node::Pi => to.pi(),
+            Node::Sym(s) => to.symbol(s),
+            Node::Add(ts) => {
+                let ys: Vec<ExprId> = ts.iter().map(|t| memo[t]).collect();
+                to.add(&ys)
+            }
+            Node::Mul(fs) => {
+                let ys: Vec<ExprId> = fs.iter().map(|t| memo[t]).collect();
+                to.mul(&ys)
+            }
+            Node::Pow(b, x) => to.pow(memo[&b], memo[&x]),
+            Node::Func(f, a) => to.func(f, memo[&a]),
+        };
+        memo.insert(top, out);
+        stack.pop();
+    }
+    memo[&e]
+}
+
+fn equations(
+    cx: &mut Ctx<'_>,
+    red: &mut Reduction,
+    inertia_inv: Option<Matrix>,
+    v_hess_inv: Option<Matrix>,
+    kinematic: Option<Matrix>,
+) -> Result<Equations, ReduceError> {
+    let model = cx.model;
+    let n = cx.group.dim();
+    let m_dim = cx.r.len();
+    let _ = v_hess_inv;
+    // Inputs and shape velocity expressions.
+    let mut state: Vec<Symbol> = model
+        .group_coords
+        .iter()
+        .map(|c| Symbol::new(c, 0))
+        .collect();
+    let mut inputs = Vec::new();
+    // What replaces r' (velocity drives) and what r'' is (acceleration).
+    let mut rdot_value: Vec<(ExprId, ExprId)> = Vec::new();
+    let mut shape_rhs: Vec<ExprId> = Vec::new();
+    let mut second: Vec<(Symbol, ExprId)> = Vec::new();
+    let mut torque = Vec::new();
+    for (i, d) in model.drives.iter().enumerate() {
+        let law = d.law.map(|l| copy_expr(&model.cas, &mut cx.cas, l));
+        let input = |name: String| Symbol::new(&fresh(model, name), 0);
+        let rd = cx.sym(&cx.rdot[i].clone());
+        match d.mode {
+            DriveMode::Velocity => {
+                let v = match law {
+                    Some(l) => l,
+                    None => {
+                        let u = input(format!("u_{}", d.coordinate));
+                        inputs.push(u.clone());
+                        cx.cas.symbol(u)
+                    }
+                };
+                rdot_value.push((rd, v));
+                shape_rhs.push(v);
+            }
+            DriveMode::Acceleration => {
+                let v = match law {
+                    Some(l) => l,
+                    None => {
+                        let u = input(format!("u_{}", d.coordinate));
+                        inputs.push(u.clone());
+                        cx.cas.symbol(u)
+                    }
+                };
+                shape_rhs.push(rd);
+                second.push((cx.rdot[i].clone(), v));
+            }
+            DriveMode::Torque => {
+                let v = match law {
+                    Some(l) => l,
+                    None => {
+                        let u = input(format!("tau_{}", d.coordinate));
+                        inputs.push(u.clone());
+                        cx.cas.symbol(u)
+                    }
+                };
+                shape_rhs.push(rd);
+                torque.push((i, v));
+            }
+        }
+    }
+    let xs: Vec<ExprId> = cx.xi.clone().iter().map(|s| cx.sym(s)).collect();
+    let rds: Vec<ExprId> = cx.rdot.clone().iter().map(|s| cx.sym(s)).collect();
+    // ξ and ṗ in terms of (p, r, ṙ).
+    let mut momenta: Vec<Symbol> = Vec::new();
+    let (xi_expr, pdot): (Vec<ExprId>, Vec<ExprId>) = if let Some(kin) = &kinematic {
+        let v = mat_vec(&mut cx.cas, kin, &rds);
+        (v.into_iter().map(|e| cx.cas.neg(e)).collect(), Vec::new())
+    } else if let (Some(a_nh), Some(inv_t)) = (
+        red.nonholonomic_connection.clone(),
+        red.momentum_inverse.clone(),
+    ) {
+        let s = inv_t.cols();
+        momenta = (1..=s)
+            .map(|a| Symbol::new(&fresh(model, format!("p_{a}")), 0))
+            .collect();
+        let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
+        let ar = mat_vec(&mut cx.cas, &a_nh, &rds);
+        let ip = mat_vec(&mut cx.cas, &inv_t, &ps);
+        let xi_e: Vec<ExprId> = ar
+            .iter()
+            .zip(&ip)
+            .map(|(&a, &b)| {
+                let na = cx.cas.neg(a);
+                cx.cas.add2(na, b)
+            })
+            .collect();
+        // ṗ_α = ⟨μ, [ξ, f_α] + (∂f_α/∂r) ṙ⟩ + ⟨F, f_α⟩ with μ = ∂l/∂ξ.
+        let mu = red
+            .body_momentum
+            .clone()
+            .expect("constraints with a Lagrangian");
+        let fmat = red.constraint_basis.clone().expect("a basis");
+        let mut pd = Vec::with_capacity(s);
+        for a in 0..s {
+            let f = column(&fmat, a);
+            let br = cx.group.bracket(&mut cx.cas, &xs, &f);
+            let mut terms = Vec::new();
+            for k in 0..n {
+                let mut dfk = Vec::new();
+                for (j, rj) in cx.r.clone().iter().enumerate() {
+                    let d = cx.cas.diff(f[k], rj);
+                    dfk.push(cx.cas.mul2(d, rds[j]));
+                }
+                let dsum = cx.cas.add(&dfk);
+                let w = cx.cas.add2(br[k], dsum);
+                terms.push(cx.cas.mul2(mu[k], w));
+                if let Some(force) = &red.body_force {
+                    terms.push(cx.cas.mul2(force[k], f[k]));
+                }
+            }
+            pd.push(cx.cas.add(&terms));
+        }
+        (xi_e, pd)
+    } else if let (Some(a), Some(inv)) = (red.mechanical_connection.clone(), inertia_inv.clone()) {
+        momenta = model
+            .group_coords
+            .iter()
+            .map(|c| Symbol::new(&fresh(model, format!("p_{c}")), 0))
+            .collect();
+        let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
+        let ar = mat_vec(&mut cx.cas, &a, &rds);
+        let ip = mat_vec(&mut cx.cas, &inv, &ps);
+        let xi_e: Vec<ExprId> = ar
+            .iter()
+            .zip(&ip)
+            .map(|(&a, &b)| {
+                let na = cx.cas.neg(a);
+                cx.cas.add2(na, b)
+            })
+            .collect();
+        let ad = cx.group.ad_star(&mut cx.cas, &xs, &ps);
+        let pd: Vec<ExprId> = match &red.body_force {
+            Some(f) => ad.iter().zip(f).map(|(&a, &b)| cx.cas.add2(a, b)).collect(),
+            None => ad,
+        };
+        (xi_e, pd)
+    } else if let Some(a_st) = red.stokes_connection.clone() {
+        let v = mat_vec(&mut cx.cas, &a_st, &rds);
+        (v.into_iter().map(|e| cx.cas.neg(e)).collect(), Vec::new())
+    } else {
+        return fail(
+            "the model's group motion is not determined: it has no Lagrangian and its viscosity tensor is singular",
+            Some("add a Lagrangian, or dissipation in every group direction"),
+        );
+    };
+    // Substitute ξ into ṗ.
+    let xi_map: Vec<(ExprId, ExprId)> = xs.iter().copied().zip(xi_expr.iter().copied()).collect();
+    let pdot: Vec<ExprId> = pdot.iter().map(|&e| cx.cas.subst(e, &xi_map)).collect();
+    // Torque-driven shape accelerations.
+    if !torque.is_empty() {
+        return fail(
+            "torque drives are not derived yet",
+            Some("drive the shape by velocity or acceleration"),
+        );
+    }
+    // ġ = T(g) ξ.
+    let gdot = mat_vec(&mut cx.cas, &cx.group.reconstruction.clone(), &xi_expr);
+    // Group velocities in laws (acceleration laws may use θ', …).
+    let mut gvel_map: Vec<(ExprId, ExprId)> = Vec::new();
+    for (c, &gd) in model.group_coords.iter().zip(&gdot) {
+        let v = cx.cas.symbol(Symbol::new(c, 1));
+        gvel_map.push((v, gd));
+    }
+    state.extend(momenta.iter().cloned());
+    state.extend(cx.r.iter().cloned());
+    for (s, _) in &second {
+        state.push(s.clone());
+    }
+    let mut rhs: Vec<ExprId> = gdot;
+    rhs.extend(pdot);
+    rhs.extend(shape_rhs);
+    rhs.extend(second.iter().map(|(_, v)| *v));
+    let mut xi_out = xi_expr;
+    let mut out = Vec::with_capacity(rhs.len());
+    for e in rhs {
+        let e = cx.cas.subst(e, &rdot_value);
+        let e = cx.cas.subst(e, &gvel_map);
+        // A law may mention a velocity-driven shape velocity.
+        let e = cx.cas.subst(e, &rdot_value);
+        out.push(cx.simp(e)?);
+    }
+    for e in xi_out.iter_mut() {
+        let s = cx.cas.subst(*e, &rdot_value);
+        *e = cx.simp(s)?;
+    }
+    red.momenta = momenta;
+    let _ = m_dim;
+    Ok(Equations {
+        state,
+        inputs,
+        rhs: out,
+        xi: xi_out,
+    })
+}
