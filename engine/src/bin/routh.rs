@@ -40,12 +40,30 @@ enum Command {
     Derive {
         /// The model file, e.g. `models/chaplygin_beanie.model`.
         model: std::path::PathBuf,
+        /// Also check the reduction against the unreduced equations at this
+        /// many random states.
+        #[arg(long, value_name = "STATES")]
+        verify: Option<usize>,
+        /// Output format: a readable report, a LaTeX fragment, or JSON.
+        #[arg(long, value_enum, default_value_t = ReportFormat::Text)]
+        format: ReportFormat,
     },
     /// Parse and check a model file; print what it declares.
     Check {
         /// The model file, e.g. `models/chaplygin_beanie.model`.
         model: std::path::PathBuf,
     },
+}
+
+/// How `routh derive` reports.
+#[derive(Clone, Copy, ValueEnum)]
+enum ReportFormat {
+    /// A readable report.
+    Text,
+    /// A LaTeX fragment (needs amsmath).
+    Latex,
+    /// Machine-readable JSON.
+    Json,
 }
 
 /// How expressions are printed.
@@ -98,10 +116,30 @@ fn parse_var(s: &str) -> Result<Symbol, String> {
 fn run(cli: Cli) -> Result<String, String> {
     let mut cas = Cas::new();
     match cli.command {
-        Command::Derive { model } => {
+        Command::Derive {
+            model,
+            verify,
+            format,
+        } => {
             let m = routh::model::load(&model).map_err(|d| d.to_string())?;
-            let red = routh::mechanics::reduce(&m).map_err(|e| e.to_string())?;
-            Ok(routh::mechanics::report::text(&m, &red))
+            let mut red = routh::mechanics::reduce(&m).map_err(|e| e.to_string())?;
+            let mut out = match format {
+                ReportFormat::Text => routh::mechanics::report::text(&m, &red),
+                ReportFormat::Latex => routh::mechanics::report::latex(&m, &red),
+                ReportFormat::Json => routh::mechanics::report::json(&m, &red),
+            };
+            if let Some(states) = verify {
+                let v = routh::mechanics::verify::verify(&m, &mut red, states, 1)
+                    .map_err(|e| format!("error: verification failed: {e}"))?;
+                out.push_str(&format!(
+                    "\nverified against the unreduced equations at {} states: max relative error {:.1e}",
+                    v.states, v.max_relative_error
+                ));
+                if let Some(r) = v.max_noether_rate {
+                    out.push_str(&format!("; spatial momentum rate {r:.1e}"));
+                }
+            }
+            Ok(out)
         }
         Command::Check { model } => {
             let m = routh::model::load(&model).map_err(|d| d.to_string())?;
@@ -126,7 +164,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(out) => {
-            println!("{out}");
+            use std::io::Write as _;
+            // A closed pipe (`routh derive ... | head`) is not an error.
+            let mut stdout = std::io::stdout().lock();
+            let _ = writeln!(stdout, "{out}");
             ExitCode::SUCCESS
         }
         Err(msg) => {

@@ -367,7 +367,8 @@ fn latex_name(name: &str) -> String {
     }
 }
 
-fn latex_symbol(s: &Symbol) -> String {
+/// The LaTeX form of a symbol (`theta'` is `\dot{\theta}`, `J_B` is `J_{B}`).
+pub fn latex_symbol(s: &Symbol) -> String {
     let n = latex_name(&s.name);
     match s.primes {
         0 => n,

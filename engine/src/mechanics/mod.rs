@@ -4,5 +4,6 @@
 pub mod group;
 pub mod reduce;
 pub mod report;
+pub mod verify;
 
 pub use reduce::{reduce, Case, Equations, ReduceError, Reduction};

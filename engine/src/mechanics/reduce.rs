@@ -149,6 +149,11 @@ pub struct Reduction {
     /// `DA` of each connection present, keyed `mechanical`, `stokes`,
     /// `nonholonomic`.
     pub curvature: BTreeMap<&'static str, Curvature>,
+    /// `ξ` in momenta, shape and shape velocities (before drives are
+    /// substituted): `-A r' + Ĩ⁻¹ p`, `-A_Stokes r'` or `-A_kin r'`.
+    pub xi_body: Vec<ExprId>,
+    /// `ṗ` in the same terms (empty without momenta).
+    pub momentum_rhs: Vec<ExprId>,
     /// The first-order system.
     pub equations: Equations,
 }
@@ -437,6 +442,8 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
         nonholonomic_connection: None,
         momentum_inverse: None,
         curvature: BTreeMap::new(),
+        xi_body: Vec::new(),
+        momentum_rhs: Vec::new(),
         equations: Equations {
             state: Vec::new(),
             inputs: Vec::new(),
@@ -880,6 +887,8 @@ fn equations(
     // Substitute ξ into ṗ.
     let xi_map: Vec<(ExprId, ExprId)> = xs.iter().copied().zip(xi_expr.iter().copied()).collect();
     let pdot: Vec<ExprId> = pdot.iter().map(|&e| cx.cas.subst(e, &xi_map)).collect();
+    red.xi_body = xi_expr.clone();
+    red.momentum_rhs = pdot.clone();
     // Torque-driven shape accelerations.
     if !torque.is_empty() {
         return fail(

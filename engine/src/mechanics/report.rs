@@ -266,3 +266,352 @@ pub fn text(model: &Model, red: &Reduction) -> String {
     }
     s
 }
+
+/// A JSON value with ordered keys (deterministic output).
+enum Json {
+    Null,
+    Bool(bool),
+    Num(f64),
+    Str(String),
+    Arr(Vec<Json>),
+    Obj(Vec<(String, Json)>),
+}
+
+impl Json {
+    fn write(&self, out: &mut String, indent: usize) {
+        let pad = |n: usize| "  ".repeat(n);
+        match self {
+            Json::Null => out.push_str("null"),
+            Json::Bool(b) => out.push_str(if *b { "true" } else { "false" }),
+            Json::Num(x) => {
+                if x.is_finite() {
+                    let _ = write!(out, "{x}");
+                } else {
+                    out.push_str("null");
+                }
+            }
+            Json::Str(s) => {
+                out.push('"');
+                for c in s.chars() {
+                    match c {
+                        '"' => out.push_str("\\\""),
+                        '\\' => out.push_str("\\\\"),
+                        '\n' => out.push_str("\\n"),
+                        c if (c as u32) < 0x20 => {
+                            let _ = write!(out, "\\u{:04x}", c as u32);
+                        }
+                        c => out.push(c),
+                    }
+                }
+                out.push('"');
+            }
+            Json::Arr(xs) => {
+                // Short arrays of scalars stay on one line.
+                let flat = xs.iter().all(|x| !matches!(x, Json::Arr(_) | Json::Obj(_)));
+                if xs.is_empty() {
+                    out.push_str("[]");
+                } else if flat {
+                    out.push('[');
+                    for (i, x) in xs.iter().enumerate() {
+                        if i > 0 {
+                            out.push_str(", ");
+                        }
+                        x.write(out, indent);
+                    }
+                    out.push(']');
+                } else {
+                    out.push_str("[\n");
+                    for (i, x) in xs.iter().enumerate() {
+                        out.push_str(&pad(indent + 1));
+                        x.write(out, indent + 1);
+                        out.push_str(if i + 1 < xs.len() { ",\n" } else { "\n" });
+                    }
+                    out.push_str(&pad(indent));
+                    out.push(']');
+                }
+            }
+            Json::Obj(kv) => {
+                if kv.is_empty() {
+                    out.push_str("{}");
+                    return;
+                }
+                out.push_str("{\n");
+                for (i, (k, v)) in kv.iter().enumerate() {
+                    out.push_str(&pad(indent + 1));
+                    Json::Str(k.clone()).write(out, indent + 1);
+                    out.push_str(": ");
+                    v.write(out, indent + 1);
+                    out.push_str(if i + 1 < kv.len() { ",\n" } else { "\n" });
+                }
+                out.push_str(&pad(indent));
+                out.push('}');
+            }
+        }
+    }
+}
+
+fn jexpr(cas: &Cas, e: ExprId) -> Json {
+    Json::Str(cas.to_text(e))
+}
+
+fn jmatrix(cas: &Cas, m: Option<&Matrix>) -> Json {
+    match m {
+        None => Json::Null,
+        Some(m) => Json::Arr(
+            (0..m.rows())
+                .map(|i| Json::Arr((0..m.cols()).map(|j| jexpr(cas, m.get(i, j))).collect()))
+                .collect(),
+        ),
+    }
+}
+
+/// The machine-readable report (layout documented in `routh derive --help`).
+pub fn json(model: &Model, red: &Reduction) -> String {
+    let cas = &red.cas;
+    let strs = |xs: &[String]| Json::Arr(xs.iter().map(|s| Json::Str(s.clone())).collect());
+    let verdict = |v: Option<bool>| v.map_or(Json::Null, Json::Bool);
+    let curvature = Json::Obj(
+        red.curvature
+            .iter()
+            .map(|(name, c)| {
+                let pairs = c
+                    .iter()
+                    .map(|((i, j), v)| {
+                        (
+                            format!("{},{}", model.shape_coords[*i], model.shape_coords[*j]),
+                            Json::Arr(v.iter().map(|&e| jexpr(cas, e)).collect()),
+                        )
+                    })
+                    .collect();
+                (name.to_string(), Json::Obj(pairs))
+            })
+            .collect(),
+    );
+    let objects = Json::Obj(vec![
+        (
+            "locked_inertia".into(),
+            jmatrix(cas, red.locked_inertia.as_ref()),
+        ),
+        (
+            "mechanical_connection".into(),
+            jmatrix(cas, red.mechanical_connection.as_ref()),
+        ),
+        (
+            "viscosity_tensor".into(),
+            jmatrix(cas, red.viscosity_tensor.as_ref()),
+        ),
+        (
+            "stokes_connection".into(),
+            jmatrix(cas, red.stokes_connection.as_ref()),
+        ),
+        (
+            "reynolds_tensor".into(),
+            jmatrix(cas, red.reynolds_tensor.as_ref()),
+        ),
+        (
+            "constraint_basis".into(),
+            jmatrix(cas, red.constraint_basis.as_ref()),
+        ),
+        (
+            "nonholonomic_connection".into(),
+            jmatrix(cas, red.nonholonomic_connection.as_ref()),
+        ),
+        (
+            "momentum_inverse".into(),
+            jmatrix(cas, red.momentum_inverse.as_ref()),
+        ),
+        ("curvature".into(), curvature),
+        (
+            "reduced_lagrangian".into(),
+            red.reduced_lagrangian.map_or(Json::Null, |e| jexpr(cas, e)),
+        ),
+        (
+            "reduced_rayleigh".into(),
+            red.reduced_rayleigh.map_or(Json::Null, |e| jexpr(cas, e)),
+        ),
+        (
+            "reduced_shape_metric".into(),
+            jmatrix(cas, red.reduced_shape_metric.as_ref()),
+        ),
+        (
+            "body_momentum".into(),
+            red.body_momentum.as_ref().map_or(Json::Null, |v| {
+                Json::Arr(v.iter().map(|&e| jexpr(cas, e)).collect())
+            }),
+        ),
+        (
+            "spatial_momentum".into(),
+            red.spatial_momentum.as_ref().map_or(Json::Null, |v| {
+                Json::Arr(v.iter().map(|&e| jexpr(cas, e)).collect())
+            }),
+        ),
+    ]);
+    let eq = &red.equations;
+    let root = Json::Obj(vec![
+        ("model".into(), Json::Str(model.name.clone())),
+        ("group".into(), Json::Str(model.group.name())),
+        ("group_coordinates".into(), strs(&model.group_coords)),
+        ("shape_coordinates".into(), strs(&model.shape_coords)),
+        (
+            "parameters".into(),
+            Json::Obj(
+                model
+                    .params
+                    .iter()
+                    .map(|p| (p.name.clone(), Json::Num(p.default)))
+                    .collect(),
+            ),
+        ),
+        (
+            "invariant".into(),
+            Json::Obj(vec![
+                ("lagrangian".into(), verdict(red.invariant_lagrangian)),
+                ("rayleigh".into(), verdict(red.invariant_rayleigh)),
+                ("constraints".into(), verdict(red.invariant_constraints)),
+            ]),
+        ),
+        ("case".into(), Json::Str(red.case.name().into())),
+        ("objects".into(), objects),
+        (
+            "equations".into(),
+            Json::Obj(vec![
+                (
+                    "state".into(),
+                    Json::Arr(eq.state.iter().map(|s| Json::Str(s.to_string())).collect()),
+                ),
+                (
+                    "inputs".into(),
+                    Json::Arr(eq.inputs.iter().map(|s| Json::Str(s.to_string())).collect()),
+                ),
+                (
+                    "rhs".into(),
+                    Json::Arr(eq.rhs.iter().map(|&e| jexpr(cas, e)).collect()),
+                ),
+            ]),
+        ),
+    ]);
+    let mut out = String::new();
+    root.write(&mut out, 0);
+    out
+}
+
+fn latex_escape(s: &str) -> String {
+    s.replace('_', "\\_")
+}
+
+fn latex_matrix(cas: &Cas, m: &Matrix) -> String {
+    let rows: Vec<String> = (0..m.rows())
+        .map(|i| {
+            (0..m.cols())
+                .map(|j| cas.to_latex(m.get(i, j)))
+                .collect::<Vec<_>>()
+                .join(" & ")
+        })
+        .collect();
+    format!(
+        "\\begin{{pmatrix}} {} \\end{{pmatrix}}",
+        rows.join(" \\\\ ")
+    )
+}
+
+/// The report as a LaTeX fragment (needs `amsmath`).
+pub fn latex(model: &Model, red: &Reduction) -> String {
+    let cas = &red.cas;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "% routh derive: model {} (requires \\usepackage{{amsmath}})",
+        model.name
+    );
+    let _ = writeln!(
+        s,
+        "\\paragraph{{Model \\texttt{{{}}}.}} Configuration space ${}({}) \\times M$, shape $({})$; case: {}.",
+        latex_escape(&model.name),
+        model.group.name(),
+        model.group_coords.iter().map(|c| crate::cas::print::latex_symbol(&crate::cas::Symbol::new(c, 0))).collect::<Vec<_>>().join(", "),
+        model.shape_coords.iter().map(|c| crate::cas::print::latex_symbol(&crate::cas::Symbol::new(c, 0))).collect::<Vec<_>>().join(", "),
+        red.case.name()
+    );
+    let xi_vec = format!(
+        "\\begin{{pmatrix}} {} \\end{{pmatrix}}",
+        red.xi
+            .iter()
+            .map(crate::cas::print::latex_symbol)
+            .collect::<Vec<_>>()
+            .join(" \\\\ ")
+    );
+    for o in objects(red) {
+        let name = match o.key {
+            "reduced_lagrangian" => "l".to_string(),
+            "locked_inertia" => "\\mathbb{I}_{\\mathrm{loc}}".to_string(),
+            "mechanical_connection" => "A_{\\mathrm{mech}}".to_string(),
+            "body_momentum" => "p".to_string(),
+            "reduced_shape_metric" => "m - B^{T}\\mathbb{I}_{\\mathrm{loc}}^{-1}B".to_string(),
+            "spatial_momentum" => "J".to_string(),
+            "reduced_rayleigh" => "R".to_string(),
+            "viscosity_tensor" => "\\mathbb{V}_{\\mathrm{loc}}".to_string(),
+            "stokes_connection" => "A_{\\mathrm{Stokes}}".to_string(),
+            "reynolds_tensor" => {
+                "\\mathbb{I}_{\\mathrm{loc}}\\mathbb{V}_{\\mathrm{hess}}^{-1}".to_string()
+            }
+            "body_force" => "F".to_string(),
+            "constraint_group_form" => "\\omega_{g}".to_string(),
+            "constraint_shape_form" => "\\omega_{r}".to_string(),
+            "constraint_basis" => "(f_{1} \\cdots f_{s})".to_string(),
+            "nonholonomic_connection" => "A_{\\mathrm{nh}}".to_string(),
+            "momentum_inverse" => "\\tilde{\\mathbb{I}}^{-1}".to_string(),
+            k => latex_escape(k),
+        };
+        let value = match o.value {
+            Value::Scalar(e) => cas.to_latex(e),
+            Value::Vector(v) => format!(
+                "\\begin{{pmatrix}} {} \\end{{pmatrix}}",
+                v.iter()
+                    .map(|&e| cas.to_latex(e))
+                    .collect::<Vec<_>>()
+                    .join(" \\\\ ")
+            ),
+            Value::Matrix(m) => latex_matrix(cas, m),
+        };
+        let _ = writeln!(s, "% {}\n\\[ {name} = {value} \\]", o.title);
+    }
+    for (name, curv) in &red.curvature {
+        for ((i, j), v) in curv {
+            let ri = crate::cas::print::latex_symbol(&crate::cas::Symbol::new(
+                &model.shape_coords[*i],
+                0,
+            ));
+            let rj = crate::cas::print::latex_symbol(&crate::cas::Symbol::new(
+                &model.shape_coords[*j],
+                0,
+            ));
+            let _ = writeln!(
+                s,
+                "% curvature of the {name} connection\n\\[ DA_{{\\mathrm{{{name}}}}}(\\partial_{{{ri}}}, \\partial_{{{rj}}}) = \\begin{{pmatrix}} {} \\end{{pmatrix}} \\]",
+                v.iter().map(|&e| cas.to_latex(e)).collect::<Vec<_>>().join(" \\\\ ")
+            );
+        }
+    }
+    let _ = writeln!(s, "% reduced equations of motion");
+    let _ = writeln!(s, "\\begin{{align*}}");
+    let eq = &red.equations;
+    let mut lines = Vec::new();
+    lines.push(format!(
+        "{xi_vec} &= \\begin{{pmatrix}} {} \\end{{pmatrix}}",
+        eq.xi
+            .iter()
+            .map(|&e| cas.to_latex(e))
+            .collect::<Vec<_>>()
+            .join(" \\\\ ")
+    ));
+    for (x, &e) in eq.state.iter().zip(&eq.rhs) {
+        lines.push(format!(
+            "\\frac{{d}}{{dt}} {} &= {}",
+            crate::cas::print::latex_symbol(x),
+            cas.to_latex(e)
+        ));
+    }
+    let _ = writeln!(s, "{}", lines.join(" \\\\\n"));
+    let _ = writeln!(s, "\\end{{align*}}");
+    s
+}
