@@ -768,6 +768,14 @@ impl Cas {
 
     /// The canonical expression of a fraction in normal form.
     pub fn rf_to_expr(&mut self, rf: &RatFunc) -> Result<ExprId, CasError> {
+        let e = self.rf_to_expr_uncached(rf)?;
+        // The expression's normal form is `rf`: remember it, so that working
+        // on the result again does not normalise it again.
+        self.rf_cache.entry(e).or_insert_with(|| Arc::new(rf.clone()));
+        Ok(e)
+    }
+
+    fn rf_to_expr_uncached(&mut self, rf: &RatFunc) -> Result<ExprId, CasError> {
         let (mut num, mut den) = self.untan(rf.num.clone(), rf.den.clone())?;
         // Present factors 1 - cos² a of the denominator as sin² a, and cancel
         // a sine of the numerator against them: cot a prints as cos a/sin a.

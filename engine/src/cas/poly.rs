@@ -918,8 +918,16 @@ pub fn gcd(a: &Poly, b: &Poly, budget: &Budget) -> Result<Poly, CasError> {
 /// The Mersenne prime 2^61 - 1.
 const P: u64 = (1 << 61) - 1;
 
+/// `a·b mod P` for `a, b < P`, by folding the Mersenne prime's high bits.
 fn mulmod(a: u64, b: u64) -> u64 {
-    ((a as u128 * b as u128) % P as u128) as u64
+    let x = a as u128 * b as u128;
+    let r = (x as u64 & P) + (x >> 61) as u64;
+    let r = (r & P) + (r >> 61);
+    if r >= P {
+        r - P
+    } else {
+        r
+    }
 }
 
 fn powmod(mut b: u64, mut e: u64) -> u64 {
@@ -940,6 +948,9 @@ fn invmod(a: u64) -> u64 {
 
 fn int_mod(n: &num_bigint::BigInt) -> u64 {
     use num_traits::ToPrimitive;
+    if let Some(small) = n.to_i64() {
+        return small.rem_euclid(P as i64) as u64;
+    }
     let m = n % num_bigint::BigInt::from(P);
     let m = m.to_i128().expect("reduced modulo P");
     (if m < 0 { m + P as i128 } else { m }) as u64
@@ -947,6 +958,9 @@ fn int_mod(n: &num_bigint::BigInt) -> u64 {
 
 /// The residue of a rational, if its denominator is invertible.
 fn q_mod(q: &Q) -> Option<u64> {
+    if q.is_integer() {
+        return Some(int_mod(q.numer()));
+    }
     let d = int_mod(q.denom());
     if d == 0 {
         return None;
@@ -967,6 +981,8 @@ fn point_value(v: Var, k: u64) -> u64 {
 /// residues `res`, with the other variables at `point_value(·, k)`.
 fn image(p: &Poly, res: &[u64], v: Var, k: u64) -> Vec<u64> {
     let mut out = vec![0u64; p.degree(v) as usize + 1];
+    // Powers of each variable's point value, computed once.
+    let mut powers: Vec<(Var, Vec<u64>)> = Vec::new();
     for ((m, _), &c) in p.terms().iter().zip(res) {
         let mut t = c;
         let mut d = 0;
@@ -974,10 +990,23 @@ fn image(p: &Poly, res: &[u64], v: Var, k: u64) -> Vec<u64> {
             if w == v {
                 d = e;
             } else {
-                t = mulmod(t, powmod(point_value(w, k), e as u64));
+                let i = match powers.iter().position(|(x, _)| *x == w) {
+                    Some(i) => i,
+                    None => {
+                        powers.push((w, vec![1, point_value(w, k)]));
+                        powers.len() - 1
+                    }
+                };
+                let pw = &mut powers[i].1;
+                while pw.len() <= e as usize {
+                    let next = mulmod(*pw.last().expect("non-empty"), pw[1]);
+                    pw.push(next);
+                }
+                t = mulmod(t, pw[e as usize]);
             }
         }
-        out[d as usize] = (out[d as usize] + t) % P;
+        let s = out[d as usize] + t;
+        out[d as usize] = if s >= P { s - P } else { s };
     }
     out
 }
@@ -1006,7 +1035,8 @@ fn uni_gcd_degree(mut a: Vec<u64>, mut b: Vec<u64>) -> usize {
             let shift = a.len() - b.len();
             for (i, &bc) in b.iter().enumerate() {
                 let x = mulmod(f, bc);
-                a[shift + i] = (a[shift + i] + P - x) % P;
+                let y = a[shift + i] + P - x;
+                a[shift + i] = if y >= P { y - P } else { y };
             }
             a.pop();
             if a.is_empty() {
