@@ -4,6 +4,7 @@
 mod ast;
 mod canonical;
 mod cas_props;
+mod derive;
 mod fixtures;
 mod matrix_props;
 mod model_fuzz;

@@ -1,0 +1,287 @@
+//! `routh derive`: every bundled model reduces, agrees with its unreduced
+//! equations, matches what THEORY.md (and, where it is right, the thesis)
+//! says, and its reports are snapshot-tested.
+
+use routh::mechanics::{reduce, report, verify::verify, Case, Reduction};
+use routh::model::{load, load_str, Model};
+use routh::syntax::parse_expr;
+
+use crate::models::{models_dir, BUNDLED};
+
+fn derive(name: &str) -> (Model, Reduction) {
+    let m = load(models_dir().join(format!("{name}.model"))).expect("bundled models check");
+    let r = reduce(&m).unwrap_or_else(|e| panic!("{name} does not reduce: {e}"));
+    (m, r)
+}
+
+/// Asserts that `e` equals `src` as a function.
+fn same(red: &mut Reduction, e: routh::cas::ExprId, src: &str, what: &str) {
+    let want = parse_expr(&mut red.cas, src).unwrap();
+    assert!(
+        red.cas.equal(e, want).unwrap(),
+        "{what}: got {}, want {src}",
+        red.cas.to_text(e)
+    );
+}
+
+fn same_matrix(red: &mut Reduction, m: &routh::cas::Matrix, rows: &[&[&str]], what: &str) {
+    assert_eq!(
+        (m.rows(), m.cols()),
+        (rows.len(), rows[0].len()),
+        "{what}: shape"
+    );
+    for (i, row) in rows.iter().enumerate() {
+        for (j, src) in row.iter().enumerate() {
+            same(red, m.get(i, j), src, &format!("{what}[{i}][{j}]"));
+        }
+    }
+}
+
+#[test]
+fn every_bundled_model_agrees_with_its_unreduced_equations() {
+    for name in BUNDLED {
+        let (m, mut r) = derive(name);
+        let v = verify(&m, &mut r, 100, 7).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            v.max_relative_error < 1e-9,
+            "{name}: reduced and unreduced differ by {:e}",
+            v.max_relative_error
+        );
+        if let Some(rate) = v.max_noether_rate {
+            assert!(
+                rate < 1e-9,
+                "{name}: spatial momentum changes at rate {rate:e}"
+            );
+        }
+        // Noether is checked for every unconstrained, undamped model.
+        let free = m.constraints.is_empty() && m.rayleigh.is_none() && m.lagrangian.is_some();
+        assert_eq!(v.max_noether_rate.is_some(), free, "{name}");
+    }
+}
+
+#[test]
+fn a_wrong_reduction_is_caught() {
+    // The check is not vacuous: a reduction with the wrong sign of the
+    // coadjoint term disagrees with the unreduced equations.
+    let (m, mut r) = derive("beanie");
+    for e in r.momentum_rhs.iter_mut() {
+        *e = r.cas.neg(*e);
+    }
+    let v = verify(&m, &mut r, 20, 3).unwrap();
+    assert!(v.max_relative_error > 1e-3, "{v:?}");
+}
+
+#[test]
+fn cases_are_those_of_table_1() {
+    let want = [
+        ("beanie", Case::Unconstrained),
+        ("beanie_damped_a", Case::Unconstrained),
+        ("beanie_nh_a", Case::GeneralPrincipalBundle),
+        ("chaplygin_beanie", Case::GeneralPrincipalBundle),
+        ("beanie_nh_c", Case::HorizontalSymmetries),
+        ("kinematic_car", Case::PurelyKinematic),
+        ("stokes_car", Case::Unconstrained),
+    ];
+    for (name, case) in want {
+        assert_eq!(derive(name).1.case, case, "{name}");
+    }
+}
+
+#[test]
+fn the_beanie_objects_are_theory_md() {
+    let (_, mut r) = derive("beanie");
+    let i = r.locked_inertia.clone().unwrap();
+    same_matrix(
+        &mut r,
+        &i,
+        &[
+            &["m", "0", "0"],
+            &["0", "m", "l*m"],
+            &["0", "l*m", "J_B + J_J + l^2*m"],
+        ],
+        "I_loc",
+    );
+    // THEORY.md: A_mech = I_loc⁻¹ B. The thesis's Eq. 153 prints the
+    // opposite sign (its Eq. 57 convention), which its own Eq. 115 contradicts.
+    let a = r.mechanical_connection.clone().unwrap();
+    same_matrix(
+        &mut r,
+        &a,
+        &[&["0"], &["-J_B*l/(J_B + J_J)"], &["J_B/(J_B + J_J)"]],
+        "A_mech",
+    );
+}
+
+#[test]
+fn the_chaplygin_beanie_is_eq_161_corrected() {
+    let (_, mut r) = derive("chaplygin_beanie");
+    let inv = r.momentum_inverse.clone().unwrap();
+    same_matrix(
+        &mut r,
+        &inv,
+        &[&["1/m", "0"], &["0", "0"], &["0", "1/(J_B + J_J + l^2*m)"]],
+        "Ĩ⁻¹",
+    );
+    // State x, y, theta, p_1, p_2, phi; Eq. 161 prints ẏ = sin(θ) p₂/m where
+    // p₁ is meant.
+    let rhs = r.equations.rhs.clone();
+    let want = [
+        "p_1*cos(theta)/m",
+        "p_1*sin(theta)/m",
+        "(p_2 - J_B*u_phi)/(J_B + J_J + l^2*m)",
+        "m*l*(p_2 - J_B*u_phi)^2/(J_B + J_J + l^2*m)^2",
+        "-l*p_1*(p_2 - J_B*u_phi)/(J_B + J_J + l^2*m)",
+        "u_phi",
+    ];
+    for (k, (e, w)) in rhs.into_iter().zip(want).enumerate() {
+        same(&mut r, e, w, &format!("rhs[{k}]"));
+    }
+}
+
+#[test]
+fn damped_beanies_have_the_thesis_viscosity_tensors() {
+    let cases: [(&str, [&str; 3]); 3] = [
+        ("beanie_damped_a", ["-C_d", "-C_b", "0"]),
+        ("beanie_damped_b", ["0", "-C_b", "0"]),
+        ("beanie_damped_c", ["-C_d", "0", "0"]),
+    ];
+    for (name, diag) in cases {
+        let (_, mut r) = derive(name);
+        let v = r.viscosity_tensor.clone().unwrap();
+        let rows: Vec<Vec<&str>> = (0..3)
+            .map(|i| (0..3).map(|j| if i == j { diag[i] } else { "0" }).collect())
+            .collect();
+        let rows: Vec<&[&str]> = rows.iter().map(|r| r.as_slice()).collect();
+        same_matrix(&mut r, &v, &rows, name);
+        // V_hess is singular: no Stokes connection (Eqs. 166, 175, 186 print
+        // zero for it).
+        assert!(r.stokes_connection.is_none(), "{name}");
+    }
+}
+
+#[test]
+fn the_stokesian_car_is_eq_68_and_the_kinematic_car_eq_251() {
+    let (_, mut r) = derive("stokes_car");
+    let v = r.viscosity_tensor.clone().unwrap();
+    same_matrix(
+        &mut r,
+        &v,
+        &[
+            &[
+                "C_c*(-3 + cos(2*phi))",
+                "C_c*sin(2*phi)",
+                "C_c*l*sin(2*phi)",
+            ],
+            &[
+                "C_c*sin(2*phi)",
+                "-C_c*(3 + cos(2*phi))",
+                "-2*C_c*l*cos(phi)^2",
+            ],
+            &[
+                "C_c*l*sin(2*phi)",
+                "-2*C_c*l*cos(phi)^2",
+                "-2*C_c*l^2*cos(phi)^2",
+            ],
+        ],
+        "V_loc",
+    );
+    // ξ = -A_Stokes r' moves the car forward at the rear wheel speed:
+    // ξ = (nu', 0, tan(phi)/l nu') (Eq. 69 prints A with the other sign).
+    let a = r.stokes_connection.clone().unwrap();
+    same_matrix(
+        &mut r,
+        &a,
+        &[&["0", "-1"], &["0", "0"], &["0", "-tan(phi)/l"]],
+        "A_Stokes",
+    );
+    let (_, mut k) = derive("kinematic_car");
+    let xi = k.equations.xi.clone();
+    for (e, w) in xi.into_iter().zip(["u_nu", "0", "tan(phi)/l*u_nu"]) {
+        same(&mut k, e, w, "kinematic car ξ");
+    }
+}
+
+#[test]
+fn the_swimmer_connection_is_eqs_278_279() {
+    let (_, mut r) = derive("three_link_swimmer");
+    let a = r.mechanical_connection.clone().unwrap();
+    let d = "(a^2*(rho_f + 5*rho_s) + (b^2 + c^2)*(13*rho_f + 5*rho_s) - 12*rho_f*(b^2*cos(2*phi) + c^2*cos(2*(beta + phi))))";
+    let a1 = format!(
+        "(-(5*b^3*(5*rho_f + rho_s) + 2*b*c^2*(13*rho_f + 5*rho_s))*sin(phi) - c^2*(5*c*(5*rho_f + rho_s)*sin(beta + phi) + 24*b*rho_f*sin(2*beta + phi)))/{d}"
+    );
+    let a2 = format!("-5*c^3*(5*rho_f + rho_s)*sin(beta + phi)/{d}");
+    same_matrix(&mut r, &a, &[&[&a1, &a2]], "A_mech");
+    assert!(r.curvature.contains_key("mechanical"));
+}
+
+#[test]
+fn a_model_that_breaks_the_symmetry_is_refused_naming_the_term() {
+    let src = "model falling extends beanie\nparam g = 9.81\nlagrangian += -m*g*y\n";
+    let m = load_str("falling.model", src, Some(&models_dir())).unwrap();
+    let err = reduce(&m).err().expect("gravity breaks SE(2) invariance");
+    assert!(err.message.contains("not SE2-invariant"), "{err}");
+    assert!(err.message.contains("`-g*m*y`"), "{err}");
+}
+
+#[test]
+fn reports_are_snapshots() {
+    for name in BUNDLED {
+        let (m, r) = derive(name);
+        insta::assert_snapshot!(format!("derive_{name}"), report::text(&m, &r));
+    }
+}
+
+#[test]
+fn the_json_report_has_the_documented_layout() {
+    for name in BUNDLED {
+        let (m, r) = derive(name);
+        let text = report::json(&m, &r);
+        let v: serde_json::Value =
+            serde_json::from_str(&text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+        for key in [
+            "model",
+            "group",
+            "group_coordinates",
+            "shape_coordinates",
+            "parameters",
+            "invariant",
+            "case",
+            "objects",
+            "equations",
+        ] {
+            assert!(v.get(key).is_some(), "{name}: no `{key}`");
+        }
+        assert_eq!(v["model"], name);
+        for key in [
+            "locked_inertia",
+            "mechanical_connection",
+            "viscosity_tensor",
+            "stokes_connection",
+            "reynolds_tensor",
+            "constraint_basis",
+            "nonholonomic_connection",
+            "momentum_inverse",
+            "curvature",
+        ] {
+            assert!(v["objects"].get(key).is_some(), "{name}: no objects.{key}");
+        }
+        let eq = &v["equations"];
+        assert_eq!(
+            eq["state"].as_array().unwrap().len(),
+            eq["rhs"].as_array().unwrap().len(),
+            "{name}"
+        );
+        // Expressions are in the `routh simplify` syntax: they parse back.
+        let mut cas = routh::cas::Cas::new();
+        for e in eq["rhs"].as_array().unwrap() {
+            parse_expr(&mut cas, e.as_str().unwrap()).unwrap();
+        }
+        // Deterministic.
+        assert_eq!(text, report::json(&m, &reduce(&m).unwrap()), "{name}");
+    }
+    let (m, r) = derive("beanie");
+    let v: serde_json::Value = serde_json::from_str(&report::json(&m, &r)).unwrap();
+    assert!(v["objects"]["stokes_connection"].is_null());
+    assert_eq!(v["invariant"]["lagrangian"], true);
+    assert!(v["invariant"]["rayleigh"].is_null());
+}
