@@ -285,3 +285,30 @@ fn the_json_report_has_the_documented_layout() {
     assert_eq!(v["invariant"]["lagrangian"], true);
     assert!(v["invariant"]["rayleigh"].is_null());
 }
+
+#[test]
+fn torque_drives_agree_with_the_unreduced_shape_equation() {
+    // A torque law on the beanie's joint, a free torque on the swimmer's
+    // middle joint beside an acceleration-driven tail, and a free torque
+    // on a damped beanie: the reduced shape accelerations reproduce the
+    // unreduced equations, including the torque on the shape rows.
+    for (name, src) in [
+        ("beanie_torque", "model beanie_torque extends beanie\nparam c = 0.3\ndrive phi torque = -c*phi - 0.1*phi'\n"),
+        ("swim_torque", "model swim_torque extends three_link_swimmer\ndrive phi torque\ndrive beta acceleration = -beta\n"),
+        ("damped_torque", "model damped_torque extends beanie_damped_a\ndrive phi torque\n"),
+    ] {
+        let m = load_str(&format!("{name}.model"), src, Some(&models_dir())).unwrap();
+        let mut r = reduce(&m).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(r.equations.state.iter().any(|s| s.primes == 1), "{name}: r' is state");
+        let v = verify(&m, &mut r, 50, 11).unwrap();
+        assert!(v.max_relative_error < 1e-9, "{name}: {v:?}");
+    }
+    // Mixing a free velocity input with a torque drive is refused clearly.
+    let src = "model mixed extends three_link_swimmer\ndrive phi torque\n";
+    let m = load_str("mixed.model", src, Some(&models_dir())).unwrap();
+    let err = reduce(&m).err().unwrap();
+    assert!(
+        err.message.contains("`beta` is driven by velocity"),
+        "{err}"
+    );
+}

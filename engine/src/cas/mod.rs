@@ -21,6 +21,7 @@ pub mod matrix;
 pub mod normal;
 pub mod num;
 pub mod poly;
+pub mod present;
 pub mod print;
 
 use std::collections::HashMap;

@@ -868,7 +868,7 @@ impl Cas {
     /// most): with `a = ⌈deg N / 2⌉`, `N/(1 + t²)^a` is a trigonometric
     /// polynomial of degree `a`, since `tʲ/(1 + t²)^a = sinʲ(a/2) cos^(2a−j)(a/2)`,
     /// and `1 + t² = 2/(1 + cos a)` accounts for the difference of degrees.
-    fn untan(&mut self, mut num: Poly, mut den: Poly) -> Result<(Poly, Poly), CasError> {
+    pub(crate) fn untan(&mut self, mut num: Poly, mut den: Poly) -> Result<(Poly, Poly), CasError> {
         let mut tans: Vec<(Var, ExprId)> = num
             .vars()
             .into_iter()
@@ -984,7 +984,19 @@ impl Cas {
     }
 
     /// A polynomial as `coefficient · monomial · (primitive rest)`.
-    fn factored_expr(&mut self, p: &Poly, square_free_parts: bool) -> ExprId {
+    pub(crate) fn factored_expr(&mut self, p: &Poly, square_free_parts: bool) -> ExprId {
+        self.factored_with(p, square_free_parts, &mut |cas: &mut Cas, f: &Poly| {
+            cas.poly_to_expr(f)
+        })
+    }
+
+    /// [`Cas::factored_expr`] with each primitive factor written by `render`.
+    pub(crate) fn factored_with(
+        &mut self,
+        p: &Poly,
+        square_free_parts: bool,
+        render: &mut dyn FnMut(&mut Cas, &Poly) -> ExprId,
+    ) -> ExprId {
         if p.is_zero() {
             return self.arena.zero();
         }
@@ -1018,7 +1030,7 @@ impl Cas {
                 {
                     product = fk;
                 }
-                let fe = self.poly_to_expr(&f);
+                let fe = render(self, &f);
                 fs.push(self.arena.powi(fe, k as i64));
             }
             if let (Some((rm, rc)), Some((pm, pc))) = (rest.lead(), product.lead()) {
@@ -1041,7 +1053,7 @@ impl Cas {
         }
         let ce = self.arena.num(c);
         let me = self.mono_to_expr(&mc);
-        let re = self.poly_to_expr(&rest);
+        let re = render(self, &rest);
         self.arena.mul(&[ce, me, re])
     }
 
@@ -1066,11 +1078,11 @@ impl Cas {
     }
 }
 
-/// Most distinct denominators a sum puts over their lcm at once.
 /// Highest degree in one `tan(a/2)` a product or power may reach
 /// (`sin(a)^64`).
 const MAX_TRIG_DEGREE: u64 = 128;
 
+/// Most distinct denominators a sum puts over their lcm at once.
 const LCM_SUM_MAX_GROUPS: usize = 16;
 
 /// Largest polynomial (in terms) whose repeated factors are looked for when

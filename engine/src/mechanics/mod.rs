@@ -6,4 +6,4 @@ pub mod reduce;
 pub mod report;
 pub mod verify;
 
-pub use reduce::{reduce, Case, Equations, ReduceError, Reduction};
+pub use reduce::{reduce, Case, Eigenvalues, Equations, ReduceError, Reduction};

@@ -1,5 +1,8 @@
 //! Lagrangian reduction of a checked model: every object of THEORY.md.
 
+// Index loops read like the formulas of the mechanics.
+#![allow(clippy::needless_range_loop)]
+
 use std::collections::BTreeMap;
 
 use super::group::Group;
@@ -69,6 +72,21 @@ impl Case {
     }
 }
 
+/// Eigenvalues of the Reynolds tensor.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Eigenvalues {
+    /// In closed form.
+    Symbolic(Vec<ExprId>),
+    /// At the parameters' defaults and the shape `at` (complex values come
+    /// as `(re, im)`).
+    Numeric {
+        /// Shape coordinates and their values.
+        at: Vec<(String, f64)>,
+        /// The eigenvalues `(re, im)`, sorted.
+        values: Vec<(f64, f64)>,
+    },
+}
+
 /// A connection's curvature `DA(∂_i, ∂_j)` for every pair `i < j` of shape
 /// coordinates (a Lie algebra element each).
 pub type Curvature = Vec<((usize, usize), Vec<ExprId>)>;
@@ -92,6 +110,9 @@ pub struct Equations {
 pub struct Reduction {
     /// The workspace holding every expression below.
     pub cas: Cas,
+    /// The compact presentation of each expression of the objects and
+    /// equations ([`Cas::present`]), for reports.
+    pub shown: std::collections::HashMap<ExprId, ExprId>,
     /// The group, instantiated on the model's coordinates.
     pub group: Group,
     /// Body velocity symbols `xi_<coord>`.
@@ -134,6 +155,8 @@ pub struct Reduction {
     pub stokes_connection: Option<Matrix>,
     /// `I_loc V_hess⁻¹`.
     pub reynolds_tensor: Option<Matrix>,
+    /// Its eigenvalues.
+    pub reynolds_eigenvalues: Option<Eigenvalues>,
     /// Body force `F = −∂R/∂ξ` in `ξ, r, ṙ`.
     pub body_force: Option<Vec<ExprId>>,
     /// `ω_g(r)` (`k × dim G`).
@@ -154,6 +177,9 @@ pub struct Reduction {
     pub xi_body: Vec<ExprId>,
     /// `ṗ` in the same terms (empty without momenta).
     pub momentum_rhs: Vec<ExprId>,
+    /// `r''` of each shape coordinate driven by acceleration or torque (in
+    /// the same terms, with inputs and laws), `None` for velocity drives.
+    pub shape_accelerations: Vec<Option<ExprId>>,
     /// The first-order system.
     pub equations: Equations,
 }
@@ -414,6 +440,7 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
     // Kinetic part.
     let mut red = Reduction {
         cas: Cas::new(),
+        shown: Default::default(),
         group: Group::new(&mut cx.cas, model.group, &model.group_coords)?,
         xi: xi.clone(),
         momenta: Vec::new(),
@@ -435,6 +462,7 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
         viscous_coupling: None,
         stokes_connection: None,
         reynolds_tensor: None,
+        reynolds_eigenvalues: None,
         body_force: None,
         constraint_group_form: None,
         constraint_shape_form: None,
@@ -444,6 +472,7 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
         curvature: BTreeMap::new(),
         xi_body: Vec::new(),
         momentum_rhs: Vec::new(),
+        shape_accelerations: Vec::new(),
         equations: Equations {
             state: Vec::new(),
             inputs: Vec::new(),
@@ -530,7 +559,9 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
             let inv = vh.inverse(&mut cx.cas)?;
             red.stokes_connection = Some(inv.mul(&mut cx.cas, &c)?);
             if let Some(i_loc) = &red.locked_inertia {
-                red.reynolds_tensor = Some(i_loc.mul(&mut cx.cas, &inv)?);
+                let rt = i_loc.mul(&mut cx.cas, &inv)?;
+                red.reynolds_eigenvalues = Some(eigenvalues(&mut cx, &rt)?);
+                red.reynolds_tensor = Some(rt);
             }
             v_hess_inv = Some(inv);
         }
@@ -664,7 +695,146 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
     red.equations = equations(&mut cx, &mut red, inertia_inv, v_hess_inv, kinematic)?;
     red.group = cx.group;
     red.cas = cx.cas;
+    red.present()?;
     Ok(red)
+}
+
+impl Reduction {
+    /// Every expression a report shows.
+    pub fn expressions(&self) -> Vec<ExprId> {
+        let mut out = Vec::new();
+        let mats = [
+            &self.locked_inertia,
+            &self.coupling,
+            &self.shape_metric,
+            &self.reduced_shape_metric,
+            &self.mechanical_connection,
+            &self.viscosity_tensor,
+            &self.viscous_coupling,
+            &self.stokes_connection,
+            &self.reynolds_tensor,
+            &self.constraint_group_form,
+            &self.constraint_shape_form,
+            &self.constraint_basis,
+            &self.nonholonomic_connection,
+            &self.momentum_inverse,
+        ];
+        for m in mats.into_iter().flatten() {
+            out.extend_from_slice(m.entries());
+        }
+        for v in [
+            &self.body_momentum,
+            &self.spatial_momentum,
+            &self.body_force,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            out.extend_from_slice(v);
+        }
+        out.extend(self.reduced_lagrangian);
+        out.extend(self.reduced_rayleigh);
+        out.extend(self.potential);
+        if let Some(Eigenvalues::Symbolic(v)) = &self.reynolds_eigenvalues {
+            out.extend_from_slice(v);
+        }
+        for c in self.curvature.values() {
+            for (_, v) in c {
+                out.extend_from_slice(v);
+            }
+        }
+        out.extend_from_slice(&self.equations.rhs);
+        out.extend_from_slice(&self.equations.xi);
+        out
+    }
+
+    /// Computes [`Reduction::shown`].
+    fn present(&mut self) -> Result<(), ReduceError> {
+        for e in self.expressions() {
+            if !self.shown.contains_key(&e) {
+                let p = self.cas.present(e)?;
+                self.shown.insert(e, p);
+            }
+        }
+        Ok(())
+    }
+
+    /// The compact text of an expression.
+    pub fn text(&self, e: ExprId) -> String {
+        self.cas.to_text(self.shown.get(&e).copied().unwrap_or(e))
+    }
+
+    /// The compact LaTeX of an expression.
+    pub fn latex(&self, e: ExprId) -> String {
+        self.cas.to_latex(self.shown.get(&e).copied().unwrap_or(e))
+    }
+}
+
+/// Eigenvalues in closed form for triangular and 2×2 matrices, numerically
+/// at the defaults and `r = 0` otherwise.
+fn eigenvalues(cx: &mut Ctx<'_>, m: &Matrix) -> Result<Eigenvalues, ReduceError> {
+    let n = m.rows();
+    let zero = cx.cas.zero();
+    let upper = (0..n).all(|i| (0..i).all(|j| m.get(i, j) == zero));
+    let lower = (0..n).all(|i| (i + 1..n).all(|j| m.get(i, j) == zero));
+    if upper || lower {
+        return Ok(Eigenvalues::Symbolic((0..n).map(|i| m.get(i, i)).collect()));
+    }
+    if n == 2 {
+        // (tr ± sqrt(tr² − 4 det)) / 2
+        let tr = cx.cas.add2(m.get(0, 0), m.get(1, 1));
+        let det = m.det(&mut cx.cas)?;
+        let tr2 = cx.cas.powi(tr, 2);
+        let four = cx.cas.int(4);
+        let fd = cx.cas.mul2(four, det);
+        let disc = cx.cas.sub(tr2, fd);
+        let disc = cx.simp(disc)?;
+        let root = cx.cas.sqrt(disc);
+        let half = cx.cas.rational(1, 2);
+        let mut out = Vec::new();
+        for sign in [-1, 1] {
+            let sg = cx.cas.int(sign);
+            let sr = cx.cas.mul2(sg, root);
+            let s = cx.cas.add2(tr, sr);
+            let e = cx.cas.mul2(half, s);
+            out.push(cx.simp(e)?);
+        }
+        return Ok(Eigenvalues::Symbolic(out));
+    }
+    let model = cx.model;
+    let at: Vec<(String, f64)> = model
+        .shape_coords
+        .iter()
+        .map(|c| (c.clone(), 0.0))
+        .collect();
+    let env = |s: &Symbol| {
+        model
+            .params
+            .iter()
+            .find(|p| *p.name == *s.name && s.primes == 0)
+            .map(|p| p.default)
+            .or_else(|| {
+                at.iter()
+                    .find(|(c, _)| **c == *s.name && s.primes == 0)
+                    .map(|(_, v)| *v)
+            })
+    };
+    let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
+    for i in 0..n {
+        for j in 0..n {
+            a[(i, j)] = cx.cas.eval(m.get(i, j), &env).map_err(|e| ReduceError {
+                message: format!("cannot evaluate the Reynolds tensor at the defaults: {e:?}"),
+                hint: None,
+            })?;
+        }
+    }
+    let mut values: Vec<(f64, f64)> = a
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| (z.re, z.im))
+        .collect();
+    values.sort_by(|x, y| x.partial_cmp(y).unwrap_or(std::cmp::Ordering::Equal));
+    Ok(Eigenvalues::Numeric { at, values })
 }
 
 /// `DA(∂_i, ∂_j) = ∂A_j/∂r^i − ∂A_i/∂r^j − [A_i, A_j]`.
@@ -733,6 +903,113 @@ pub fn copy_expr(from: &Cas, to: &mut Cas, e: ExprId) -> ExprId {
     memo[&e]
 }
 
+/// `r''` of the torque-driven shape coordinates (unconstrained models with
+/// inertia; acceleration-driven coordinates may be mixed in).
+fn torque_accelerations(
+    cx: &mut Ctx<'_>,
+    red: &mut Reduction,
+    momenta: &[Symbol],
+    xi_map: &[(ExprId, ExprId)],
+    pdot: &[ExprId],
+    second: &[(usize, Symbol, Option<ExprId>)],
+    torque: &[(usize, ExprId)],
+) -> Result<Vec<(usize, ExprId)>, ReduceError> {
+    let model = cx.model;
+    let Some(l) = red.reduced_lagrangian else {
+        return fail(
+            "a torque drive needs inertia: the model has no Lagrangian",
+            Some("drive the shape by velocity"),
+        );
+    };
+    if red.constraint_group_form.is_some() {
+        return fail(
+            "torque drives of constrained models are not supported: their shape equations carry the constraint multipliers",
+            Some("drive the shape by velocity or acceleration"),
+        );
+    }
+    let m_dim = cx.r.len();
+    let known: Vec<usize> = second
+        .iter()
+        .filter(|s| s.2.is_some())
+        .map(|s| s.0)
+        .collect();
+    if let Some(d) = model.drives.iter().find(|d| d.mode == DriveMode::Velocity) {
+        return fail(
+            format!(
+                "`{}` is driven by velocity while another shape coordinate is driven by torque; the torque equation needs its acceleration",
+                d.coordinate
+            ),
+            Some("drive it by acceleration instead"),
+        );
+    }
+    // π_j = ∂l/∂r'_j at ξ(p, r, r').
+    let mut pi = Vec::with_capacity(m_dim);
+    let mut dl_dr = Vec::with_capacity(m_dim);
+    let mut dr_drd = Vec::with_capacity(m_dim);
+    for j in 0..m_dim {
+        let d = cx.cas.diff(l, &cx.rdot[j].clone());
+        pi.push(cx.cas.subst(d, xi_map));
+        let dr = cx.cas.diff(l, &cx.r[j].clone());
+        dl_dr.push(cx.cas.subst(dr, xi_map));
+        let f = match red.reduced_rayleigh {
+            Some(rr) => {
+                let d = cx.cas.diff(rr, &cx.rdot[j].clone());
+                cx.cas.subst(d, xi_map)
+            }
+            None => cx.cas.zero(),
+        };
+        dr_drd.push(f);
+    }
+    let rds: Vec<ExprId> = cx.rdot.clone().iter().map(|s| cx.sym(s)).collect();
+    // Rows of the torque-driven coordinates: M r''_T = b.
+    let tidx: Vec<usize> = torque.iter().map(|t| t.0).collect();
+    let mut mrows = Vec::new();
+    let mut b = Vec::new();
+    for &(j, tau) in torque {
+        let mut known_terms = Vec::new();
+        for k in 0..m_dim {
+            let d = cx.cas.diff(pi[j], &cx.r[k].clone());
+            known_terms.push(cx.cas.mul2(d, rds[k]));
+        }
+        for (a, p) in momenta.iter().enumerate() {
+            let d = cx.cas.diff(pi[j], p);
+            known_terms.push(cx.cas.mul2(d, pdot[a]));
+        }
+        let mut row = Vec::new();
+        for k in 0..m_dim {
+            let c = cx.cas.diff(pi[j], &cx.rdot[k].clone());
+            let c = cx.simp(c)?;
+            if tidx.contains(&k) {
+                row.push(c);
+            } else if known.contains(&k) {
+                let acc = second
+                    .iter()
+                    .find(|s| s.0 == k)
+                    .and_then(|s| s.2)
+                    .expect("known");
+                known_terms.push(cx.cas.mul2(c, acc));
+            }
+        }
+        mrows.push(row);
+        let known_sum = cx.cas.add(&known_terms);
+        let rhs = cx.cas.add(&[tau, dl_dr[j]]);
+        let rhs = cx.cas.sub(rhs, dr_drd[j]);
+        b.push(cx.cas.sub(rhs, known_sum));
+    }
+    let mm = Matrix::from_rows(mrows);
+    let inv =
+        match mm.inverse(&mut cx.cas) {
+            Ok(i) => i,
+            Err(CasError::Singular) => return fail(
+                "the shape's inertia is singular: a torque-driven coordinate carries no inertia",
+                None,
+            ),
+            Err(e) => return Err(e.into()),
+        };
+    let acc = mat_vec(&mut cx.cas, &inv, &b);
+    Ok(tidx.into_iter().zip(acc).collect())
+}
+
 fn equations(
     cx: &mut Ctx<'_>,
     red: &mut Reduction,
@@ -754,8 +1031,10 @@ fn equations(
     // What replaces r' (velocity drives) and what r'' is (acceleration).
     let mut rdot_value: Vec<(ExprId, ExprId)> = Vec::new();
     let mut shape_rhs: Vec<ExprId> = Vec::new();
-    let mut second: Vec<(Symbol, ExprId)> = Vec::new();
-    let mut torque = Vec::new();
+    // Shape velocities in the state, with their rates (torque-driven ones
+    // are filled in from the shape equation below).
+    let mut second: Vec<(usize, Symbol, Option<ExprId>)> = Vec::new();
+    let mut torque: Vec<(usize, ExprId)> = Vec::new();
     for (i, d) in model.drives.iter().enumerate() {
         let law = d.law.map(|l| copy_expr(&model.cas, &mut cx.cas, l));
         let input = |name: String| Symbol::new(&fresh(model, name), 0);
@@ -783,7 +1062,7 @@ fn equations(
                     }
                 };
                 shape_rhs.push(rd);
-                second.push((cx.rdot[i].clone(), v));
+                second.push((i, cx.rdot[i].clone(), Some(v)));
             }
             DriveMode::Torque => {
                 let v = match law {
@@ -795,6 +1074,7 @@ fn equations(
                     }
                 };
                 shape_rhs.push(rd);
+                second.push((i, cx.rdot[i].clone(), None));
                 torque.push((i, v));
             }
         }
@@ -889,13 +1169,19 @@ fn equations(
     let pdot: Vec<ExprId> = pdot.iter().map(|&e| cx.cas.subst(e, &xi_map)).collect();
     red.xi_body = xi_expr.clone();
     red.momentum_rhs = pdot.clone();
-    // Torque-driven shape accelerations.
+    // Torque-driven shape accelerations, from the shape equation
+    // d/dt ∂l/∂r' − ∂l/∂r = τ − ∂R/∂r' with ∂l/∂r' = π(r, r', p).
     if !torque.is_empty() {
-        return fail(
-            "torque drives are not derived yet",
-            Some("drive the shape by velocity or acceleration"),
-        );
+        let accel = torque_accelerations(cx, red, &momenta, &xi_map, &pdot, &second, &torque)?;
+        for (i, e) in accel {
+            if let Some(slot) = second.iter_mut().find(|s| s.0 == i) {
+                slot.2 = Some(e);
+            }
+        }
     }
+    red.shape_accelerations = (0..m_dim)
+        .map(|i| second.iter().find(|s| s.0 == i).and_then(|s| s.2))
+        .collect();
     // ġ = T(g) ξ.
     let gdot = mat_vec(&mut cx.cas, &cx.group.reconstruction.clone(), &xi_expr);
     // Group velocities in laws (acceleration laws may use θ', …).
@@ -906,13 +1192,17 @@ fn equations(
     }
     state.extend(momenta.iter().cloned());
     state.extend(cx.r.iter().cloned());
-    for (s, _) in &second {
+    for (_, s, _) in &second {
         state.push(s.clone());
     }
     let mut rhs: Vec<ExprId> = gdot;
     rhs.extend(pdot);
     rhs.extend(shape_rhs);
-    rhs.extend(second.iter().map(|(_, v)| *v));
+    rhs.extend(
+        second
+            .iter()
+            .map(|(_, _, v)| v.expect("every shape rate is known")),
+    );
     let mut xi_out = xi_expr;
     let mut out = Vec::with_capacity(rhs.len());
     for e in rhs {
@@ -927,7 +1217,6 @@ fn equations(
         *e = cx.simp(s)?;
     }
     red.momenta = momenta;
-    let _ = m_dim;
     Ok(Equations {
         state,
         inputs,

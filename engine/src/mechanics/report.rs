@@ -2,8 +2,8 @@
 
 use std::fmt::Write as _;
 
-use super::reduce::Reduction;
-use crate::cas::{Cas, ExprId, Matrix};
+use super::reduce::{Eigenvalues, Reduction};
+use crate::cas::{ExprId, Matrix};
 use crate::model::Model;
 
 /// One derived object, for every format.
@@ -139,9 +139,9 @@ fn objects<'a>(red: &'a Reduction) -> Vec<Object<'a>> {
     out
 }
 
-fn matrix_text(cas: &Cas, m: &Matrix, indent: &str) -> String {
+fn matrix_text(red: &Reduction, m: &Matrix, indent: &str) -> String {
     let cells: Vec<Vec<String>> = (0..m.rows())
-        .map(|i| (0..m.cols()).map(|j| cas.to_text(m.get(i, j))).collect())
+        .map(|i| (0..m.cols()).map(|j| red.text(m.get(i, j))).collect())
         .collect();
     let widths: Vec<usize> = (0..m.cols())
         .map(|j| {
@@ -169,9 +169,27 @@ fn matrix_text(cas: &Cas, m: &Matrix, indent: &str) -> String {
     s
 }
 
+fn at_text(at: &[(String, f64)]) -> String {
+    at.iter()
+        .map(|(c, v)| format!("{c} = {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn complex_text(re: f64, im: f64) -> String {
+    if im == 0.0 {
+        format!("{re:.6e}")
+    } else {
+        format!(
+            "{re:.6e} {} {:.6e}i",
+            if im < 0.0 { "-" } else { "+" },
+            im.abs()
+        )
+    }
+}
+
 /// The readable text report.
 pub fn text(model: &Model, red: &Reduction) -> String {
-    let cas = &red.cas;
     let mut s = String::new();
     let _ = write!(s, "model {}", model.name);
     if !model.ancestors.is_empty() {
@@ -212,21 +230,37 @@ pub fn text(model: &Model, red: &Reduction) -> String {
         let _ = writeln!(s, "\n{}\n  ({})", o.title, o.meaning);
         match o.value {
             Value::Scalar(e) => {
-                let _ = writeln!(s, "  {}", cas.to_text(e));
+                let _ = writeln!(s, "  {}", red.text(e));
             }
             Value::Vector(v) => {
                 for (x, &e) in red.xi.iter().zip(v) {
                     let label = x.name.trim_start_matches("xi_");
-                    let _ = writeln!(s, "  {label}: {}", cas.to_text(e));
+                    let _ = writeln!(s, "  {label}: {}", red.text(e));
                 }
             }
-            Value::Matrix(m) => s.push_str(&matrix_text(cas, m, "  ")),
+            Value::Matrix(m) => s.push_str(&matrix_text(red, m, "  ")),
+        }
+    }
+    if let Some(e) = &red.reynolds_eigenvalues {
+        let _ = writeln!(s, "\neigenvalues of the Reynolds tensor\n  (the time constants; m/C -> 0 is the constrained limit)");
+        match e {
+            Eigenvalues::Symbolic(v) => {
+                for &x in v {
+                    let _ = writeln!(s, "  {}", red.text(x));
+                }
+            }
+            Eigenvalues::Numeric { at, values } => {
+                let _ = writeln!(s, "  at the defaults and {}:", at_text(at));
+                for (re, im) in values {
+                    let _ = writeln!(s, "  {}", complex_text(*re, *im));
+                }
+            }
         }
     }
     for (name, curv) in &red.curvature {
         let _ = writeln!(s, "\ncurvature of the {name} connection DA(∂_i, ∂_j)");
         for ((i, j), v) in curv {
-            let texts: Vec<String> = v.iter().map(|&e| cas.to_text(e)).collect();
+            let texts: Vec<String> = v.iter().map(|&e| red.text(e)).collect();
             let _ = writeln!(
                 s,
                 "  ({}, {}): ({})",
@@ -259,10 +293,10 @@ pub fn text(model: &Model, red: &Reduction) -> String {
         );
     }
     for (x, &e) in red.xi.iter().zip(&eq.xi) {
-        let _ = writeln!(s, "  {} = {}", x, cas.to_text(e));
+        let _ = writeln!(s, "  {} = {}", x, red.text(e));
     }
     for (x, &e) in eq.state.iter().zip(&eq.rhs) {
-        let _ = writeln!(s, "  d/dt {} = {}", x, cas.to_text(e));
+        let _ = writeln!(s, "  d/dt {} = {}", x, red.text(e));
     }
     s
 }
@@ -350,16 +384,16 @@ impl Json {
     }
 }
 
-fn jexpr(cas: &Cas, e: ExprId) -> Json {
-    Json::Str(cas.to_text(e))
+fn jexpr(red: &Reduction, e: ExprId) -> Json {
+    Json::Str(red.text(e))
 }
 
-fn jmatrix(cas: &Cas, m: Option<&Matrix>) -> Json {
+fn jmatrix(red: &Reduction, m: Option<&Matrix>) -> Json {
     match m {
         None => Json::Null,
         Some(m) => Json::Arr(
             (0..m.rows())
-                .map(|i| Json::Arr((0..m.cols()).map(|j| jexpr(cas, m.get(i, j))).collect()))
+                .map(|i| Json::Arr((0..m.cols()).map(|j| jexpr(red, m.get(i, j))).collect()))
                 .collect(),
         ),
     }
@@ -367,7 +401,6 @@ fn jmatrix(cas: &Cas, m: Option<&Matrix>) -> Json {
 
 /// The machine-readable report (layout documented in `routh derive --help`).
 pub fn json(model: &Model, red: &Reduction) -> String {
-    let cas = &red.cas;
     let strs = |xs: &[String]| Json::Arr(xs.iter().map(|s| Json::Str(s.clone())).collect());
     let verdict = |v: Option<bool>| v.map_or(Json::Null, Json::Bool);
     let curvature = Json::Obj(
@@ -379,7 +412,7 @@ pub fn json(model: &Model, red: &Reduction) -> String {
                     .map(|((i, j), v)| {
                         (
                             format!("{},{}", model.shape_coords[*i], model.shape_coords[*j]),
-                            Json::Arr(v.iter().map(|&e| jexpr(cas, e)).collect()),
+                            Json::Arr(v.iter().map(|&e| jexpr(red, e)).collect()),
                         )
                     })
                     .collect();
@@ -390,59 +423,59 @@ pub fn json(model: &Model, red: &Reduction) -> String {
     let objects = Json::Obj(vec![
         (
             "locked_inertia".into(),
-            jmatrix(cas, red.locked_inertia.as_ref()),
+            jmatrix(red, red.locked_inertia.as_ref()),
         ),
         (
             "mechanical_connection".into(),
-            jmatrix(cas, red.mechanical_connection.as_ref()),
+            jmatrix(red, red.mechanical_connection.as_ref()),
         ),
         (
             "viscosity_tensor".into(),
-            jmatrix(cas, red.viscosity_tensor.as_ref()),
+            jmatrix(red, red.viscosity_tensor.as_ref()),
         ),
         (
             "stokes_connection".into(),
-            jmatrix(cas, red.stokes_connection.as_ref()),
+            jmatrix(red, red.stokes_connection.as_ref()),
         ),
         (
             "reynolds_tensor".into(),
-            jmatrix(cas, red.reynolds_tensor.as_ref()),
+            jmatrix(red, red.reynolds_tensor.as_ref()),
         ),
         (
             "constraint_basis".into(),
-            jmatrix(cas, red.constraint_basis.as_ref()),
+            jmatrix(red, red.constraint_basis.as_ref()),
         ),
         (
             "nonholonomic_connection".into(),
-            jmatrix(cas, red.nonholonomic_connection.as_ref()),
+            jmatrix(red, red.nonholonomic_connection.as_ref()),
         ),
         (
             "momentum_inverse".into(),
-            jmatrix(cas, red.momentum_inverse.as_ref()),
+            jmatrix(red, red.momentum_inverse.as_ref()),
         ),
         ("curvature".into(), curvature),
         (
             "reduced_lagrangian".into(),
-            red.reduced_lagrangian.map_or(Json::Null, |e| jexpr(cas, e)),
+            red.reduced_lagrangian.map_or(Json::Null, |e| jexpr(red, e)),
         ),
         (
             "reduced_rayleigh".into(),
-            red.reduced_rayleigh.map_or(Json::Null, |e| jexpr(cas, e)),
+            red.reduced_rayleigh.map_or(Json::Null, |e| jexpr(red, e)),
         ),
         (
             "reduced_shape_metric".into(),
-            jmatrix(cas, red.reduced_shape_metric.as_ref()),
+            jmatrix(red, red.reduced_shape_metric.as_ref()),
         ),
         (
             "body_momentum".into(),
             red.body_momentum.as_ref().map_or(Json::Null, |v| {
-                Json::Arr(v.iter().map(|&e| jexpr(cas, e)).collect())
+                Json::Arr(v.iter().map(|&e| jexpr(red, e)).collect())
             }),
         ),
         (
             "spatial_momentum".into(),
             red.spatial_momentum.as_ref().map_or(Json::Null, |v| {
-                Json::Arr(v.iter().map(|&e| jexpr(cas, e)).collect())
+                Json::Arr(v.iter().map(|&e| jexpr(red, e)).collect())
             }),
         ),
     ]);
@@ -485,7 +518,7 @@ pub fn json(model: &Model, red: &Reduction) -> String {
                 ),
                 (
                     "rhs".into(),
-                    Json::Arr(eq.rhs.iter().map(|&e| jexpr(cas, e)).collect()),
+                    Json::Arr(eq.rhs.iter().map(|&e| jexpr(red, e)).collect()),
                 ),
             ]),
         ),
@@ -499,11 +532,11 @@ fn latex_escape(s: &str) -> String {
     s.replace('_', "\\_")
 }
 
-fn latex_matrix(cas: &Cas, m: &Matrix) -> String {
+fn latex_matrix(red: &Reduction, m: &Matrix) -> String {
     let rows: Vec<String> = (0..m.rows())
         .map(|i| {
             (0..m.cols())
-                .map(|j| cas.to_latex(m.get(i, j)))
+                .map(|j| red.latex(m.get(i, j)))
                 .collect::<Vec<_>>()
                 .join(" & ")
         })
@@ -516,7 +549,6 @@ fn latex_matrix(cas: &Cas, m: &Matrix) -> String {
 
 /// The report as a LaTeX fragment (needs `amsmath`).
 pub fn latex(model: &Model, red: &Reduction) -> String {
-    let cas = &red.cas;
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -563,15 +595,15 @@ pub fn latex(model: &Model, red: &Reduction) -> String {
             k => latex_escape(k),
         };
         let value = match o.value {
-            Value::Scalar(e) => cas.to_latex(e),
+            Value::Scalar(e) => red.latex(e),
             Value::Vector(v) => format!(
                 "\\begin{{pmatrix}} {} \\end{{pmatrix}}",
                 v.iter()
-                    .map(|&e| cas.to_latex(e))
+                    .map(|&e| red.latex(e))
                     .collect::<Vec<_>>()
                     .join(" \\\\ ")
             ),
-            Value::Matrix(m) => latex_matrix(cas, m),
+            Value::Matrix(m) => latex_matrix(red, m),
         };
         let _ = writeln!(s, "% {}\n\\[ {name} = {value} \\]", o.title);
     }
@@ -588,9 +620,33 @@ pub fn latex(model: &Model, red: &Reduction) -> String {
             let _ = writeln!(
                 s,
                 "% curvature of the {name} connection\n\\[ DA_{{\\mathrm{{{name}}}}}(\\partial_{{{ri}}}, \\partial_{{{rj}}}) = \\begin{{pmatrix}} {} \\end{{pmatrix}} \\]",
-                v.iter().map(|&e| cas.to_latex(e)).collect::<Vec<_>>().join(" \\\\ ")
+                v.iter().map(|&e| red.latex(e)).collect::<Vec<_>>().join(" \\\\ ")
             );
         }
+    }
+    if let Some(e) = &red.reynolds_eigenvalues {
+        let list = match e {
+            Eigenvalues::Symbolic(v) => v
+                .iter()
+                .map(|&x| red.latex(x))
+                .collect::<Vec<_>>()
+                .join(", "),
+            Eigenvalues::Numeric { values, .. } => values
+                .iter()
+                .map(|(re, im)| complex_text(*re, *im))
+                .collect::<Vec<_>>()
+                .join(", "),
+        };
+        let at = match e {
+            Eigenvalues::Numeric { at, .. } => {
+                format!(" \\quad \\text{{(defaults, {})}}", at_text(at))
+            }
+            _ => String::new(),
+        };
+        let _ = writeln!(
+            s,
+            "% eigenvalues of the Reynolds tensor\n\\[ \\lambda = {list}{at} \\]"
+        );
     }
     let _ = writeln!(s, "% reduced equations of motion");
     let _ = writeln!(s, "\\begin{{align*}}");
@@ -600,7 +656,7 @@ pub fn latex(model: &Model, red: &Reduction) -> String {
         "{xi_vec} &= \\begin{{pmatrix}} {} \\end{{pmatrix}}",
         eq.xi
             .iter()
-            .map(|&e| cas.to_latex(e))
+            .map(|&e| red.latex(e))
             .collect::<Vec<_>>()
             .join(" \\\\ ")
     ));
@@ -608,7 +664,7 @@ pub fn latex(model: &Model, red: &Reduction) -> String {
         lines.push(format!(
             "\\frac{{d}}{{dt}} {} &= {}",
             crate::cas::print::latex_symbol(x),
-            cas.to_latex(e)
+            red.latex(e)
         ));
     }
     let _ = writeln!(s, "{}", lines.join(" \\\\\n"));

@@ -72,6 +72,10 @@ fn eval(cas: &Cas, e: ExprId, env: &Env) -> Result<f64, String> {
         .map_err(|err| format!("evaluating {}: {err:?}", cas.to_text(e)))
 }
 
+fn rddv_now(env: &Env, s: &Symbol) -> f64 {
+    env.get(s).unwrap_or(0.0)
+}
+
 fn rel(a: f64, b: f64, scale: f64) -> f64 {
     (a - b).abs() / scale.max(a.abs()).max(b.abs()).max(1e-300)
 }
@@ -211,6 +215,10 @@ pub fn verify(
         for p in &momenta {
             env.set(p.clone(), rng.sym());
         }
+        for u in &red.equations.inputs {
+            env.set(u.clone(), rng.sym());
+        }
+        env.set(Symbol::new("t", 0), rng.sym());
         // Group velocities from the reduced ξ.
         let gv: Vec<f64> = gvel
             .iter()
@@ -260,6 +268,13 @@ pub fn verify(
             continue;
         }
         let mass = mass.as_ref().expect("momenta come from a Lagrangian");
+        // Shape accelerations the drives give (laws, inputs, torques).
+        for (j, acc) in red.shape_accelerations.iter().enumerate() {
+            if let Some(a) = acc {
+                let v = eval(cas, *a, &env)?;
+                env.set(rdd[j].clone(), v);
+            }
+        }
         // Unknowns: q̈_g (ng) and λ (k).
         let dim = ng + k;
         let mut a = DMatrix::<f64>::zeros(dim, dim);
@@ -297,6 +312,42 @@ pub fn verify(
         for i in 0..ng {
             let reduced = eval(cas, gacc[i], &env)?;
             worst = worst.max(rel(sol[i], reduced, scale));
+        }
+        // Torque drives: the unreduced shape rows need exactly that torque.
+        for (j, d) in model.drives.iter().enumerate() {
+            if d.mode != crate::model::DriveMode::Torque {
+                continue;
+            }
+            let row = ng + j;
+            let mut lhs = 0.0;
+            let mut size: f64 = 0.0;
+            for c in 0..n {
+                let acc = if c < ng {
+                    sol[c]
+                } else {
+                    rddv_now(&env, &rdd[c - ng])
+                };
+                let t = eval(cas, mass.get(row, c), &env)? * acc;
+                size = size.max(t.abs());
+                lhs += t;
+            }
+            let f = eval(cas, force[row], &env)?;
+            let tau = match red
+                .equations
+                .inputs
+                .iter()
+                .find(|u| *u.name == format!("tau_{}", d.coordinate))
+            {
+                Some(u) => env.get(u).unwrap_or(0.0),
+                None => match d.law {
+                    Some(law) => {
+                        let l = copy_expr(&model.cas, cas, law);
+                        eval(cas, l, &env)?
+                    }
+                    None => 0.0,
+                },
+            };
+            worst = worst.max(rel(lhs - f, tau, size.max(f.abs())));
         }
         if let (Some(j), Some(wn)) = (&noether, worst_noether.as_mut()) {
             // dJ/dt = ∂J/∂q q̇ + ∂J/∂q̇ q̈ with the unreduced q̈.

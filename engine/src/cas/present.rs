@@ -1,0 +1,282 @@
+//! Compact presentation of canonical expressions, for reports.
+//!
+//! The canonical form ([`Cas::simplify`]) writes trigonometric polynomials
+//! in powers of `sin` and `cos` of single angles and keeps numerators
+//! expanded: unique, but long for the expressions of mechanics. Papers
+//! write them linearised instead — `a + b cos(2φ) + c sin(β + φ)` — and
+//! with repeated factors as powers. [`Cas::present`] builds those forms
+//! for the numerator and the denominator and keeps the shortest text; the
+//! result is the same function, in the `routh simplify` syntax.
+//!
+//! Linearisation: with `z = e^{ia}`, `cos a = (z + z⁻¹)/2` and
+//! `sin a = (z − z⁻¹)/(2i)`, every monomial `Π cos^p(aᵢ) sin^q(aᵢ)` is a
+//! sum of `c_k e^{i k·a}` over integer frequency vectors `k`. The input is
+//! real, so `c_{−k}` is the conjugate of `c_k`, and the pair is
+//! `2 Re(c_k) cos(k·a) − 2 Im(c_k) sin(k·a)`; only `k` whose first non-zero
+//! entry is positive are kept.
+
+use std::collections::BTreeMap;
+
+use super::error::CasError;
+use super::expr::{ExprId, Func, Node};
+use super::normal::{GenKind, RatFunc};
+use super::num::Q;
+use super::poly::{Mono, Poly, Var};
+use super::Cas;
+
+/// A Gaussian rational `re + i·im`.
+#[derive(Clone, Debug, PartialEq)]
+struct Gauss(Q, Q);
+
+impl Gauss {
+    fn mul(&self, o: &Gauss) -> Gauss {
+        Gauss(
+            &self.0 * &o.0 - &self.1 * &o.1,
+            &self.0 * &o.1 + &self.1 * &o.0,
+        )
+    }
+}
+
+/// A trigonometric monomial's expansion: frequency vector -> coefficient.
+type Spectrum = BTreeMap<Vec<i32>, Gauss>;
+
+/// Largest expansion (in frequencies) a monomial may have before the
+/// linearised form is given up as not compact.
+const MAX_SPECTRUM: usize = 4096;
+
+fn convolve(a: &Spectrum, b: &Spectrum) -> Spectrum {
+    let mut out = Spectrum::new();
+    for (ka, ca) in a {
+        for (kb, cb) in b {
+            let k: Vec<i32> = ka.iter().zip(kb).map(|(x, y)| x + y).collect();
+            let c = ca.mul(cb);
+            let e = out
+                .entry(k)
+                .or_insert(Gauss(Q::from_integer(0.into()), Q::from_integer(0.into())));
+            e.0 += c.0;
+            e.1 += c.1;
+        }
+    }
+    out.retain(|_, c| !(num_traits::Zero::is_zero(&c.0) && num_traits::Zero::is_zero(&c.1)));
+    out
+}
+
+/// `cos^p(a) sin^q(a)` for angle number `i` of `n`.
+fn power_spectrum(i: usize, n: usize, p: u32, q: u32) -> Spectrum {
+    let half = Q::new(1.into(), 2.into());
+    let zero = Q::from_integer(0.into());
+    let unit = |k: i32| {
+        let mut v = vec![0; n];
+        v[i] = k;
+        v
+    };
+    let cos: Spectrum = [
+        (unit(1), Gauss(half.clone(), zero.clone())),
+        (unit(-1), Gauss(half.clone(), zero.clone())),
+    ]
+    .into_iter()
+    .collect();
+    // sin = −i/2 z + i/2 z⁻¹
+    let sin: Spectrum = [
+        (unit(1), Gauss(zero.clone(), -half.clone())),
+        (unit(-1), Gauss(zero.clone(), half.clone())),
+    ]
+    .into_iter()
+    .collect();
+    let mut acc: Spectrum = [(vec![0; n], Gauss(Q::from_integer(1.into()), zero))]
+        .into_iter()
+        .collect();
+    for _ in 0..p {
+        acc = convolve(&acc, &cos);
+    }
+    for _ in 0..q {
+        acc = convolve(&acc, &sin);
+    }
+    acc
+}
+
+fn canonical_positive(k: &[i32]) -> bool {
+    k.iter().find(|&&x| x != 0).is_some_and(|&x| x > 0)
+}
+
+impl Cas {
+    /// A compact form of `e` for reading (see the module docs): the same
+    /// function, as an expression in the `routh simplify` syntax.
+    pub fn present(&mut self, e: ExprId) -> Result<ExprId, CasError> {
+        let canonical = self.simplify(e)?;
+        let rf = (*self.normal_form(canonical)?).clone();
+        if rf.num.is_zero() {
+            return Ok(canonical);
+        }
+        let mut best = canonical;
+        let mut best_len = self.to_text(canonical).len();
+        let (num, den) = self.untan(rf.num.clone(), rf.den.clone())?;
+        let nums = self.forms(&num, false);
+        let dens = if den.is_one() {
+            vec![self.arena.one()]
+        } else {
+            self.forms(&den, true)
+        };
+        for &n in &nums {
+            for &d in &dens {
+                let cand = self.arena.div(n, d);
+                let len = self.to_text(cand).len();
+                if len < best_len {
+                    best = cand;
+                    best_len = len;
+                }
+            }
+        }
+        let _ = RatFunc::constant;
+        Ok(best)
+    }
+
+    /// Candidate presentations of a polynomial in sines and cosines: with
+    /// repeated factors as powers, and linearised.
+    fn forms(&mut self, p: &Poly, denominator: bool) -> Vec<ExprId> {
+        let mut out = vec![self.factored_expr(p, true)];
+        // Repeated factors as powers, each factor in its shorter form.
+        let mut shorter = |cas: &mut Cas, f: &Poly| {
+            let plain = cas.poly_to_expr(f);
+            match cas.linearised(f) {
+                Some(l) if cas.to_text(l).len() < cas.to_text(plain).len() => l,
+                _ => plain,
+            }
+        };
+        out.push(self.factored_with(p, true, &mut shorter));
+        if let Some(l) = self.linearised(p) {
+            out.push(l);
+        }
+        if denominator {
+            out.push(self.factored_expr(p, false));
+        }
+        out
+    }
+
+    /// The linearised form, or `None` when `p` has no trigonometric part or
+    /// the expansion is too large.
+    fn linearised(&mut self, p: &Poly) -> Option<ExprId> {
+        // The angles: each Cos generator with its Sin partner.
+        let mut angles: Vec<(Var, Option<Var>, ExprId)> = Vec::new();
+        for v in p.vars() {
+            match self.gens[v as usize].kind {
+                GenKind::Cos if !angles.iter().any(|a| a.0 == v) => {
+                    angles.push((v, None, self.angle_of(v)?));
+                }
+                GenKind::Sin { cos } => match angles.iter_mut().find(|a| a.0 == cos) {
+                    Some(a) => a.1 = Some(v),
+                    None => angles.push((cos, Some(v), self.angle_of(cos)?)),
+                },
+                _ => {}
+            }
+        }
+        if angles.is_empty() {
+            return None;
+        }
+        // Sin generators whose cosine is not in p.
+        for v in p.vars() {
+            if let GenKind::Sin { cos } = self.gens[v as usize].kind {
+                if let Some(a) = angles.iter_mut().find(|a| a.0 == cos) {
+                    a.1 = Some(v);
+                }
+            }
+        }
+        let n = angles.len();
+        // Σ over canonical frequencies: (coefficient of cos, of sin) as
+        // polynomials in the other generators.
+        let mut cos_part: BTreeMap<Vec<i32>, Vec<(Mono, Q)>> = BTreeMap::new();
+        let mut sin_part: BTreeMap<Vec<i32>, Vec<(Mono, Q)>> = BTreeMap::new();
+        let mut cache: BTreeMap<(usize, u32, u32), Spectrum> = BTreeMap::new();
+        for (m, c) in p.terms() {
+            let mut rest = Vec::new();
+            let mut powers = vec![(0u32, 0u32); n];
+            for &(v, e) in &m.0 {
+                if let Some(i) = angles.iter().position(|a| a.0 == v) {
+                    powers[i].0 = e;
+                } else if let Some(i) = angles.iter().position(|a| a.1 == Some(v)) {
+                    powers[i].1 = e;
+                } else {
+                    rest.push((v, e));
+                }
+            }
+            let mut spec: Spectrum = [(
+                vec![0; n],
+                Gauss(Q::from_integer(1.into()), Q::from_integer(0.into())),
+            )]
+            .into_iter()
+            .collect();
+            for (i, &(pc, ps)) in powers.iter().enumerate() {
+                if pc == 0 && ps == 0 {
+                    continue;
+                }
+                let s = cache
+                    .entry((i, pc, ps))
+                    .or_insert_with(|| power_spectrum(i, n, pc, ps))
+                    .clone();
+                spec = convolve(&spec, &s);
+                if spec.len() > MAX_SPECTRUM {
+                    return None;
+                }
+            }
+            let rest = Mono(rest);
+            for (k, g) in spec {
+                let zero = k.iter().all(|&x| x == 0);
+                if zero {
+                    cos_part
+                        .entry(k)
+                        .or_default()
+                        .push((rest.clone(), c * &g.0));
+                } else if canonical_positive(&k) {
+                    let two = Q::from_integer(2.into());
+                    if !num_traits::Zero::is_zero(&g.0) {
+                        cos_part
+                            .entry(k.clone())
+                            .or_default()
+                            .push((rest.clone(), c * &g.0 * &two));
+                    }
+                    if !num_traits::Zero::is_zero(&g.1) {
+                        sin_part
+                            .entry(k)
+                            .or_default()
+                            .push((rest.clone(), -(c * &g.1 * &two)));
+                    }
+                }
+            }
+        }
+        let mut terms = Vec::new();
+        for (is_sin, part) in [(false, cos_part), (true, sin_part)] {
+            for (k, ts) in part {
+                let coef = Poly::from_terms(ts);
+                if coef.is_zero() {
+                    continue;
+                }
+                let ce = self.factored_expr(&coef, false);
+                if k.iter().all(|&x| x == 0) {
+                    terms.push(ce);
+                    continue;
+                }
+                let mut arg_terms = Vec::new();
+                for (i, &ki) in k.iter().enumerate() {
+                    if ki != 0 {
+                        let kk = self.arena.int(ki as i64);
+                        arg_terms.push(self.arena.mul(&[kk, angles[i].2]));
+                    }
+                }
+                let arg = self.arena.add(&arg_terms);
+                let f = self
+                    .arena
+                    .intern_func(if is_sin { Func::Sin } else { Func::Cos }, arg);
+                terms.push(self.arena.mul(&[ce, f]));
+            }
+        }
+        Some(self.arena.add(&terms))
+    }
+
+    /// The angle of a `cos` generator.
+    fn angle_of(&self, cos: Var) -> Option<ExprId> {
+        match self.arena.node(self.gens[cos as usize].expr) {
+            Node::Func(Func::Cos, a) => Some(*a),
+            _ => None,
+        }
+    }
+}
