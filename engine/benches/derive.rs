@@ -48,10 +48,19 @@ fn main() {
         "{:34} {:>11} {:>11} {:>11} {:>11}",
         "model", "check", "reduce", "report", "process"
     );
+    // `cargo bench --bench derive -- NAME` keeps the models whose name
+    // contains NAME.
+    let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
     let mut total = Duration::ZERO;
     for name in MODELS {
+        if filter.as_deref().is_some_and(|f| !name.contains(f)) {
+            continue;
+        }
         let path = dir.join(format!("{name}.model"));
-        let runs = 10;
+        let runs: usize = std::env::var("ROUTH_BENCH_RUNS")
+            .ok()
+            .and_then(|r| r.parse().ok())
+            .unwrap_or(10);
         let t_check = best(runs, || {
             load(&path).expect("bundled models check");
         });

@@ -63,6 +63,9 @@ pub struct Cas {
     pub(crate) gen_index: HashMap<ExprId, poly::Var>,
     pub(crate) rf_cache: HashMap<ExprId, Arc<RatFunc>>,
     simplify_cache: HashMap<ExprId, ExprId>,
+    /// Numerator and denominator in sines and cosines of the expressions
+    /// [`Cas::rf_to_expr`] built (for [`Cas::present`]).
+    pub(crate) trig_cache: HashMap<ExprId, (poly::Poly, poly::Poly)>,
     pub(crate) budget: Budget,
     /// Nesting of normal-form computations; the work budget restarts at 0.
     pub(crate) nf_depth: u32,

@@ -808,7 +808,8 @@ impl Cas {
 
     /// The canonical expression of a fraction in normal form.
     pub fn rf_to_expr(&mut self, rf: &RatFunc) -> Result<ExprId, CasError> {
-        let e = self.rf_to_expr_uncached(rf)?;
+        let (e, trig) = self.rf_to_expr_uncached(rf)?;
+        self.trig_cache.entry(e).or_insert(trig);
         // The expression's normal form is `rf`: remember it, so that working
         // on the result again does not normalise it again.
         self.rf_cache
@@ -817,8 +818,9 @@ impl Cas {
         Ok(e)
     }
 
-    fn rf_to_expr_uncached(&mut self, rf: &RatFunc) -> Result<ExprId, CasError> {
+    fn rf_to_expr_uncached(&mut self, rf: &RatFunc) -> Result<(ExprId, (Poly, Poly)), CasError> {
         let (mut num, mut den) = self.untan(rf.num.clone(), rf.den.clone())?;
+        let trig = (num.clone(), den.clone());
         // Present factors 1 - cos² a of the denominator as sin² a, and cancel
         // a sine of the numerator against them: cot a prints as cos a/sin a.
         let mut sine_powers: Vec<(Var, u32)> = Vec::new();
@@ -852,7 +854,7 @@ impl Cas {
         }
         let n = self.factored_expr(&num, false);
         if den.is_one() && sine_powers.is_empty() {
-            return Ok(n);
+            return Ok((n, trig));
         }
         let mut d = self.factored_expr(&den, true);
         for (sv, power) in sine_powers {
@@ -860,7 +862,7 @@ impl Cas {
             let sp = self.arena.powi(se, power as i64);
             d = self.arena.mul2(d, sp);
         }
-        Ok(self.arena.div(n, d))
+        Ok((self.arena.div(n, d), trig))
     }
 
     /// Rewrites a fraction in the variables `t = tan(a/2)` as a fraction of

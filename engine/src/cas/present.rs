@@ -24,75 +24,81 @@ use super::num::Q;
 use super::poly::{Mono, Poly, Var};
 use super::Cas;
 
-/// A Gaussian rational `re + i·im`.
-#[derive(Clone, Debug, PartialEq)]
-struct Gauss(Q, Q);
+/// A Gaussian integer `re + i·im`, scaled by a power of two kept beside it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Gauss(i128, i128);
 
-impl Gauss {
-    fn mul(&self, o: &Gauss) -> Gauss {
-        Gauss(
-            &self.0 * &o.0 - &self.1 * &o.1,
-            &self.0 * &o.1 + &self.1 * &o.0,
-        )
-    }
+/// A trigonometric monomial's expansion: frequency vector -> coefficient,
+/// all coefficients over `2^shift`.
+#[derive(Clone, Debug)]
+struct Spectrum {
+    terms: BTreeMap<Vec<i32>, Gauss>,
+    shift: u32,
 }
-
-/// A trigonometric monomial's expansion: frequency vector -> coefficient.
-type Spectrum = BTreeMap<Vec<i32>, Gauss>;
 
 /// Largest expansion (in frequencies) a monomial may have before the
 /// linearised form is given up as not compact.
 const MAX_SPECTRUM: usize = 4096;
 
-fn convolve(a: &Spectrum, b: &Spectrum) -> Spectrum {
-    let mut out = Spectrum::new();
-    for (ka, ca) in a {
-        for (kb, cb) in b {
+/// The product of two expansions, or `None` on overflow.
+fn convolve(a: &Spectrum, b: &Spectrum) -> Option<Spectrum> {
+    let mut out: BTreeMap<Vec<i32>, Gauss> = BTreeMap::new();
+    for (ka, ca) in &a.terms {
+        for (kb, cb) in &b.terms {
             let k: Vec<i32> = ka.iter().zip(kb).map(|(x, y)| x + y).collect();
-            let c = ca.mul(cb);
-            let e = out
-                .entry(k)
-                .or_insert(Gauss(Q::from_integer(0.into()), Q::from_integer(0.into())));
-            e.0 += c.0;
-            e.1 += c.1;
+            let re =
+                ca.0.checked_mul(cb.0)?
+                    .checked_sub(ca.1.checked_mul(cb.1)?)?;
+            let im =
+                ca.0.checked_mul(cb.1)?
+                    .checked_add(ca.1.checked_mul(cb.0)?)?;
+            let e = out.entry(k).or_insert(Gauss(0, 0));
+            e.0 = e.0.checked_add(re)?;
+            e.1 = e.1.checked_add(im)?;
         }
     }
-    out.retain(|_, c| !(num_traits::Zero::is_zero(&c.0) && num_traits::Zero::is_zero(&c.1)));
-    out
+    out.retain(|_, c| c.0 != 0 || c.1 != 0);
+    Some(Spectrum {
+        terms: out,
+        shift: a.shift + b.shift,
+    })
 }
 
 /// `cos^p(a) sin^q(a)` for angle number `i` of `n`.
-fn power_spectrum(i: usize, n: usize, p: u32, q: u32) -> Spectrum {
-    let half = Q::new(1.into(), 2.into());
-    let zero = Q::from_integer(0.into());
+fn power_spectrum(i: usize, n: usize, p: u32, q: u32) -> Option<Spectrum> {
     let unit = |k: i32| {
         let mut v = vec![0; n];
         v[i] = k;
         v
     };
-    let cos: Spectrum = [
-        (unit(1), Gauss(half.clone(), zero.clone())),
-        (unit(-1), Gauss(half.clone(), zero.clone())),
-    ]
-    .into_iter()
-    .collect();
-    // sin = −i/2 z + i/2 z⁻¹
-    let sin: Spectrum = [
-        (unit(1), Gauss(zero.clone(), -half.clone())),
-        (unit(-1), Gauss(zero.clone(), half.clone())),
-    ]
-    .into_iter()
-    .collect();
-    let mut acc: Spectrum = [(vec![0; n], Gauss(Q::from_integer(1.into()), zero))]
-        .into_iter()
-        .collect();
+    // cos = (z + z⁻¹)/2, sin = (−i z + i z⁻¹)/2
+    let cos = Spectrum {
+        terms: [(unit(1), Gauss(1, 0)), (unit(-1), Gauss(1, 0))]
+            .into_iter()
+            .collect(),
+        shift: 1,
+    };
+    let sin = Spectrum {
+        terms: [(unit(1), Gauss(0, -1)), (unit(-1), Gauss(0, 1))]
+            .into_iter()
+            .collect(),
+        shift: 1,
+    };
+    let mut acc = one_spectrum(n);
     for _ in 0..p {
-        acc = convolve(&acc, &cos);
+        acc = convolve(&acc, &cos)?;
     }
     for _ in 0..q {
-        acc = convolve(&acc, &sin);
+        acc = convolve(&acc, &sin)?;
     }
-    acc
+    Some(acc)
+}
+
+fn one_spectrum(n: usize) -> Spectrum {
+    Spectrum {
+        terms: [(vec![0; n], Gauss(1, 0))].into_iter().collect(),
+        shift: 0,
+    }
 }
 
 fn canonical_positive(k: &[i32]) -> bool {
@@ -105,12 +111,16 @@ impl Cas {
     pub fn present(&mut self, e: ExprId) -> Result<ExprId, CasError> {
         let canonical = self.simplify(e)?;
         let rf = (*self.normal_form(canonical)?).clone();
-        if rf.num.is_zero() {
+        if rf.num.is_zero() || rf.num.len() + rf.den.len() <= 3 {
+            // Nothing to gain on a monomial or two.
             return Ok(canonical);
         }
         let mut best = canonical;
         let mut best_len = self.to_text(canonical).len();
-        let (num, den) = self.untan(rf.num.clone(), rf.den.clone())?;
+        let (num, den) = match self.trig_cache.get(&canonical) {
+            Some(t) => t.clone(),
+            None => self.untan(rf.num.clone(), rf.den.clone())?,
+        };
         let nums = self.forms(&num, false);
         let dens = if den.is_one() {
             vec![self.arena.one()]
@@ -147,9 +157,7 @@ impl Cas {
         if let Some(l) = self.linearised(p) {
             out.push(l);
         }
-        if denominator {
-            out.push(self.factored_expr(p, false));
-        }
+        let _ = denominator;
         out
     }
 
@@ -186,7 +194,7 @@ impl Cas {
         // polynomials in the other generators.
         let mut cos_part: BTreeMap<Vec<i32>, Vec<(Mono, Q)>> = BTreeMap::new();
         let mut sin_part: BTreeMap<Vec<i32>, Vec<(Mono, Q)>> = BTreeMap::new();
-        let mut cache: BTreeMap<(usize, u32, u32), Spectrum> = BTreeMap::new();
+        let mut cache: BTreeMap<(usize, u32, u32), Option<Spectrum>> = BTreeMap::new();
         for (m, c) in p.terms() {
             let mut rest = Vec::new();
             let mut powers = vec![(0u32, 0u32); n];
@@ -199,12 +207,7 @@ impl Cas {
                     rest.push((v, e));
                 }
             }
-            let mut spec: Spectrum = [(
-                vec![0; n],
-                Gauss(Q::from_integer(1.into()), Q::from_integer(0.into())),
-            )]
-            .into_iter()
-            .collect();
+            let mut spec = one_spectrum(n);
             for (i, &(pc, ps)) in powers.iter().enumerate() {
                 if pc == 0 && ps == 0 {
                     continue;
@@ -212,33 +215,32 @@ impl Cas {
                 let s = cache
                     .entry((i, pc, ps))
                     .or_insert_with(|| power_spectrum(i, n, pc, ps))
-                    .clone();
-                spec = convolve(&spec, &s);
-                if spec.len() > MAX_SPECTRUM {
+                    .clone()?;
+                spec = convolve(&spec, &s)?;
+                if spec.terms.len() > MAX_SPECTRUM {
                     return None;
                 }
             }
             let rest = Mono(rest);
-            for (k, g) in spec {
-                let zero = k.iter().all(|&x| x == 0);
-                if zero {
-                    cos_part
-                        .entry(k)
-                        .or_default()
-                        .push((rest.clone(), c * &g.0));
+            let scale = Q::new(1.into(), num_bigint::BigInt::from(1) << spec.shift);
+            let two = Q::from_integer(2.into());
+            for (k, g) in spec.terms {
+                let re = c * &scale * Q::from_integer(g.0.into());
+                let im = c * &scale * Q::from_integer(g.1.into());
+                if k.iter().all(|&x| x == 0) {
+                    cos_part.entry(k).or_default().push((rest.clone(), re));
                 } else if canonical_positive(&k) {
-                    let two = Q::from_integer(2.into());
-                    if !num_traits::Zero::is_zero(&g.0) {
+                    if g.0 != 0 {
                         cos_part
                             .entry(k.clone())
                             .or_default()
-                            .push((rest.clone(), c * &g.0 * &two));
+                            .push((rest.clone(), re * &two));
                     }
-                    if !num_traits::Zero::is_zero(&g.1) {
+                    if g.1 != 0 {
                         sin_part
                             .entry(k)
                             .or_default()
-                            .push((rest.clone(), -(c * &g.1 * &two)));
+                            .push((rest.clone(), -(im * &two)));
                     }
                 }
             }

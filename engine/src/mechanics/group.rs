@@ -31,6 +31,19 @@ pub struct GroupTable {
     pub action: Vec<String>,
     /// Generators: `generator[i][a]` is component `i` of `(e_a)_Q`.
     pub generator: Vec<Vec<String>>,
+    /// Reconstruction `ġ = T(g) ξ`: `reconstruction[i][a]` (the inverse of
+    /// `∂ξ/∂ġ`, checked in the tests).
+    pub reconstruction: Vec<Vec<String>>,
+}
+
+fn identity(n: usize) -> Vec<Vec<String>> {
+    (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|a| if i == a { "1" } else { "0" }.into())
+                .collect()
+        })
+        .collect()
 }
 
 fn strings(xs: &[&str]) -> Vec<String> {
@@ -60,6 +73,11 @@ pub fn table(kind: GroupKind) -> GroupTable {
                 strings(&["0", "1", "x"]),
                 strings(&["0", "0", "1"]),
             ],
+            reconstruction: vec![
+                strings(&["cos(theta)", "-sin(theta)", "0"]),
+                strings(&["sin(theta)", "cos(theta)", "0"]),
+                strings(&["0", "0", "1"]),
+            ],
         },
         GroupKind::SO2 => GroupTable {
             kind,
@@ -68,6 +86,7 @@ pub fn table(kind: GroupKind) -> GroupTable {
             body_velocity: strings(&["theta'"]),
             action: strings(&["h1 + theta"]),
             generator: vec![strings(&["1"])],
+            reconstruction: vec![strings(&["1"])],
         },
         GroupKind::R(n) => {
             let coords: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
@@ -79,13 +98,8 @@ pub fn table(kind: GroupKind) -> GroupTable {
                     .enumerate()
                     .map(|(i, c)| format!("h{} + {c}", i + 1))
                     .collect(),
-                generator: (0..n)
-                    .map(|i| {
-                        (0..n)
-                            .map(|a| if i == a { "1" } else { "0" }.into())
-                            .collect()
-                    })
-                    .collect(),
+                generator: identity(n),
+                reconstruction: identity(n),
                 coords,
                 structure: vec![],
             }
@@ -94,6 +108,7 @@ pub fn table(kind: GroupKind) -> GroupTable {
 }
 
 /// A group instantiated on a model's coordinates.
+#[derive(Clone)]
 pub struct Group {
     /// The table.
     pub table: GroupTable,
@@ -161,10 +176,13 @@ impl Group {
             }
         }
         let generator = Matrix::new(n, n, gen);
-        // T(g) is the inverse of ∂ξ/∂ġ.
-        let vels: Vec<Symbol> = coords.iter().map(|c| Symbol::new(c, 1)).collect();
-        let jac = Matrix::jacobian(cas, &body_velocity, &vels)?;
-        let reconstruction = jac.inverse(cas)?;
+        let mut rec = Vec::with_capacity(n * n);
+        for row in &table.reconstruction {
+            for s in row {
+                rec.push(inst(cas, s)?);
+            }
+        }
+        let reconstruction = Matrix::new(n, n, rec);
         Ok(Group {
             table,
             coords: coords.to_vec(),
@@ -226,5 +244,50 @@ impl Group {
             map.push((v, av));
         }
         map
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each table's reconstruction inverts its body velocity, and its
+    /// bracket is antisymmetric and satisfies the Jacobi identity.
+    #[test]
+    fn tables_are_consistent() {
+        for (kind, coords) in [
+            (GroupKind::SE2, vec!["x", "y", "theta"]),
+            (GroupKind::SO2, vec!["theta"]),
+            (GroupKind::R(2), vec!["u", "v"]),
+        ] {
+            let mut cas = Cas::new();
+            let coords: Vec<String> = coords.into_iter().map(String::from).collect();
+            let g = Group::new(&mut cas, kind, &coords).unwrap();
+            let vels: Vec<Symbol> = coords.iter().map(|c| Symbol::new(c, 1)).collect();
+            let jac = Matrix::jacobian(&mut cas, &g.body_velocity, &vels).unwrap();
+            let prod = g.reconstruction.mul(&mut cas, &jac).unwrap();
+            let id = Matrix::identity(&mut cas, coords.len());
+            assert_eq!(prod, id, "{kind:?}");
+            let n = coords.len();
+            let sym = |cas: &mut Cas, p: &str| -> Vec<ExprId> {
+                (0..n).map(|i| cas.sym(&format!("{p}{i}"))).collect()
+            };
+            let (a, b, c) = (sym(&mut cas, "a"), sym(&mut cas, "b"), sym(&mut cas, "c"));
+            let ab = g.bracket(&mut cas, &a, &b);
+            let ba = g.bracket(&mut cas, &b, &a);
+            for (x, y) in ab.iter().zip(&ba) {
+                let s = cas.add2(*x, *y);
+                assert!(cas.is_zero(s).unwrap());
+            }
+            let bc = g.bracket(&mut cas, &b, &c);
+            let ca = g.bracket(&mut cas, &c, &a);
+            let j1 = g.bracket(&mut cas, &a, &bc);
+            let j2 = g.bracket(&mut cas, &b, &ca);
+            let j3 = g.bracket(&mut cas, &c, &ab);
+            for i in 0..n {
+                let s = cas.add(&[j1[i], j2[i], j3[i]]);
+                assert!(cas.is_zero(s).unwrap(), "{kind:?}: Jacobi");
+            }
+        }
     }
 }

@@ -205,6 +205,8 @@ struct Ctx<'m> {
     xi: Vec<Symbol>,
     rdot: Vec<Symbol>,
     r: Vec<Symbol>,
+    /// Invariant expressions in body form (see [`Ctx::invariance`]).
+    body: std::collections::HashMap<ExprId, ExprId>,
 }
 
 impl Ctx<'_> {
@@ -222,13 +224,49 @@ impl Ctx<'_> {
 
     /// `e` at the identity, with group velocities replaced by `ξ`.
     fn at_identity(&mut self, e: ExprId) -> Result<ExprId, ReduceError> {
+        if let Some(&b) = self.body.get(&e) {
+            return Ok(b);
+        }
         let map = self.to_body.clone();
         let s = self.cas.subst(e, &map);
         self.simp(s)
     }
 
+    /// `e` with the group velocities written through the body velocity,
+    /// `ġ = T(g) ξ`, in canonical form.
+    fn body_form(&mut self, e: ExprId) -> Result<ExprId, ReduceError> {
+        let n = self.group.dim();
+        let mut map = Vec::with_capacity(n);
+        for i in 0..n {
+            let terms: Vec<ExprId> = (0..n)
+                .map(|a| {
+                    let x = self.cas.symbol(self.xi[a].clone());
+                    self.cas.mul2(self.group.reconstruction.get(i, a), x)
+                })
+                .collect();
+            let v = self.cas.symbol(Symbol::new(&self.group.coords[i], 1));
+            let t = self.cas.add(&terms);
+            map.push((v, t));
+        }
+        let s = self.cas.subst(e, &map);
+        self.simp(s)
+    }
+
     /// Whether `e(h·q, h·q') = e(q, q')`; if not, an error naming the part.
+    ///
+    /// The body velocity is left-invariant and the action is transitive, so
+    /// `e` is invariant exactly when, written through `ξ`, it no longer
+    /// depends on the group coordinates; that form is then the reduced one.
     fn invariance(&mut self, e: ExprId, what: &str) -> Result<(), ReduceError> {
+        let b = self.body_form(e)?;
+        let free = self.cas.free_symbols(b);
+        if !free
+            .iter()
+            .any(|s| self.group.coords.iter().any(|c| **c == *s.name))
+        {
+            self.body.insert(e, b);
+            return Ok(());
+        }
         let map = self.group.action_map(&mut self.cas);
         let moved = self.cas.subst(e, &map);
         let d = self.cas.sub(moved, e);
@@ -416,6 +454,7 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
         xi: xi.clone(),
         rdot: rdot.clone(),
         r: r.clone(),
+        body: Default::default(),
     };
     let lagrangian = model.lagrangian.map(|e| tr(&mut cx.cas, e));
     let rayleigh = model.rayleigh.map(|e| tr(&mut cx.cas, e));
@@ -441,7 +480,7 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
     let mut red = Reduction {
         cas: Cas::new(),
         shown: Default::default(),
-        group: Group::new(&mut cx.cas, model.group, &model.group_coords)?,
+        group: cx.group.clone(),
         xi: xi.clone(),
         momenta: Vec::new(),
         invariant_lagrangian: lagrangian.map(|_| true),
@@ -497,9 +536,20 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
             Err(e) => return Err(e.into()),
         };
         let a = inv.mul(&mut cx.cas, &b)?;
-        let bt_a = b.transpose().mul(&mut cx.cas, &a)?;
-        let nb = neg(&mut cx.cas, &bt_a)?;
-        let rsm = ms.add(&mut cx.cas, &nb)?;
+        // m − Bᵀ A, each entry normalised once.
+        let mut rsm_data = Vec::with_capacity(m_dim * m_dim);
+        for i in 0..m_dim {
+            for j in 0..m_dim {
+                let mut terms = vec![ms.get(i, j)];
+                for k in 0..n {
+                    let p = cx.cas.mul2(b.get(k, i), a.get(k, j));
+                    terms.push(cx.cas.neg(p));
+                }
+                let e = cx.cas.add(&terms);
+                rsm_data.push(cx.simp(e)?);
+            }
+        }
+        let rsm = Matrix::new(m_dim, m_dim, rsm_data);
         let xs: Vec<ExprId> = xi.iter().map(|s| cx.cas.symbol(s.clone())).collect();
         let rds: Vec<ExprId> = rdot.iter().map(|s| cx.cas.symbol(s.clone())).collect();
         let ix = mat_vec(&mut cx.cas, &i_loc, &xs);
