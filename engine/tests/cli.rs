@@ -131,3 +131,54 @@ fn check_reports_every_problem_with_its_position() {
         "{err}"
     );
 }
+
+#[test]
+fn derive_reports_in_three_formats_and_verifies() {
+    let (code, out, err) = routh(&["derive", &model("chaplygin_beanie")]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("case           general principal bundle"),
+        "{out}"
+    );
+    assert!(
+        out.contains("d/dt p_1 = l*m*(J_B*u_phi - p_2)^2/(J_B + J_J + l^2*m)^2"),
+        "{out}"
+    );
+    let (code, out, _) = routh(&["derive", &model("beanie"), "--format", "latex"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("\\mathbb{I}_{\\mathrm{loc}} = \\begin{pmatrix}"),
+        "{out}"
+    );
+    assert!(out.contains("\\begin{align*}") && out.contains("\\end{align*}"));
+    let (code, out, _) = routh(&["derive", &model("stokes_car"), "--format", "json"]);
+    assert_eq!(code, 0);
+    assert!(out.starts_with("{\n  \"model\": \"stokes_car\""), "{out}");
+    assert!(out.contains("\"locked_inertia\": null"), "{out}");
+    let (code, out, _) = routh(&["derive", &model("beanie_damped_b"), "--verify", "20"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("verified against the unreduced equations at 20 states"),
+        "{out}"
+    );
+}
+
+#[test]
+fn derive_refuses_a_model_that_is_not_invariant() {
+    let dir = std::env::temp_dir().join(format!("routh-cli-inv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("heavy.model");
+    std::fs::write(
+        &path,
+        "model heavy\ngroup SE2(x, y, theta)\nshape phi\nparam m = 1, g = 9.81\nlagrangian = 1/2*m*(x'^2 + y'^2 + theta'^2 + phi'^2) - m*g*y\n",
+    )
+    .unwrap();
+    let (code, out, err) = routh(&["derive", path.to_str().unwrap()]);
+    std::fs::remove_dir_all(&dir).ok();
+    assert_eq!(code, 2);
+    assert!(out.is_empty());
+    assert!(
+        err.contains("not SE2-invariant: the term `-g*m*y`"),
+        "{err}"
+    );
+}
