@@ -151,6 +151,7 @@ fn derive_reports_in_three_formats_and_verifies() {
         "{out}"
     );
     assert!(out.contains("\\begin{align*}") && out.contains("\\end{align*}"));
+    assert!(out.contains("\\usepackage{amsmath,amssymb}"), "{out}");
     let (code, out, _) = routh(&["derive", &model("stokes_car"), "--format", "json"]);
     assert_eq!(code, 0);
     assert!(out.starts_with("{\n  \"model\": \"stokes_car\""), "{out}");

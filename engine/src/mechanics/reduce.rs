@@ -736,7 +736,12 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
     for (name, conn) in conns {
         if let Some(a) = conn {
             if m_dim >= 2 {
-                let c = curvature(&mut cx, &a)?;
+                let c = match (name, &red.locked_inertia, &inertia_inv, &red.coupling) {
+                    ("mechanical", Some(i), Some(inv), Some(b)) => {
+                        mechanical_curvature(&mut cx, i, inv, b, &a)?
+                    }
+                    _ => curvature(&mut cx, &a)?,
+                };
                 red.curvature.insert(name, c);
             }
         }
@@ -885,6 +890,65 @@ fn eigenvalues(cx: &mut Ctx<'_>, m: &Matrix) -> Result<Eigenvalues, ReduceError>
         .collect();
     values.sort_by(|x, y| x.partial_cmp(y).unwrap_or(std::cmp::Ordering::Equal));
     Ok(Eigenvalues::Numeric { at, values })
+}
+
+/// The curvature of `A = I⁻¹ B` without differentiating the quotient:
+/// `∂_i A_j = I⁻¹ (∂_i B_j − (∂_i I) A_j)`, so
+/// `DA(∂_i, ∂_j) = I⁻¹ (∂_i B_j − ∂_j B_i − (∂_i I) A_j + (∂_j I) A_i) − [A_i, A_j]`;
+/// `I` and `B` are polynomial in sines and cosines, so their derivatives
+/// are cheap, and each entry is normalised once.
+fn mechanical_curvature(
+    cx: &mut Ctx<'_>,
+    i_loc: &Matrix,
+    inv: &Matrix,
+    b: &Matrix,
+    a: &Matrix,
+) -> Result<Curvature, ReduceError> {
+    let n = a.rows();
+    let m = a.cols();
+    let d_i: Vec<Matrix> = (0..m)
+        .map(|k| {
+            let rk = cx.r[k].clone();
+            let data = i_loc
+                .entries()
+                .iter()
+                .map(|&e| cx.cas.diff(e, &rk))
+                .collect();
+            Matrix::new(n, n, data)
+        })
+        .collect();
+    let mut out = Vec::new();
+    for i in 0..m {
+        for j in i + 1..m {
+            let (ri, rj) = (cx.r[i].clone(), cx.r[j].clone());
+            // v = ∂_i B_j − ∂_j B_i − (∂_i I) A_j + (∂_j I) A_i
+            let mut v = Vec::with_capacity(n);
+            for k in 0..n {
+                let mut t = Vec::new();
+                t.push(cx.cas.diff(b.get(k, j), &ri));
+                let d = cx.cas.diff(b.get(k, i), &rj);
+                t.push(cx.cas.neg(d));
+                for l in 0..n {
+                    let x = cx.cas.mul2(d_i[i].get(k, l), a.get(l, j));
+                    t.push(cx.cas.neg(x));
+                    t.push(cx.cas.mul2(d_i[j].get(k, l), a.get(l, i)));
+                }
+                v.push(cx.cas.add(&t));
+            }
+            let ai = column(a, i);
+            let aj = column(a, j);
+            let br = cx.group.bracket(&mut cx.cas, &ai, &aj);
+            let mut da = Vec::with_capacity(n);
+            for k in 0..n {
+                let mut t: Vec<ExprId> = (0..n).map(|l| cx.cas.mul2(inv.get(k, l), v[l])).collect();
+                t.push(cx.cas.neg(br[k]));
+                let e = cx.cas.add(&t);
+                da.push(cx.simp(e)?);
+            }
+            out.push(((i, j), da));
+        }
+    }
+    Ok(out)
 }
 
 /// `DA(∂_i, ∂_j) = ∂A_j/∂r^i − ∂A_i/∂r^j − [A_i, A_j]`.

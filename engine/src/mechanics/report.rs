@@ -169,6 +169,39 @@ fn matrix_text(red: &Reduction, m: &Matrix, indent: &str) -> String {
     s
 }
 
+/// `SE2` as `\mathrm{SE}(2)`, `R1` as `\mathbb{R}`.
+fn group_latex(g: crate::model::GroupKind) -> String {
+    use crate::model::GroupKind;
+    match g {
+        GroupKind::SE2 => "\\mathrm{SE}(2)".into(),
+        GroupKind::SO2 => "\\mathrm{SO}(2)".into(),
+        GroupKind::R(1) => "\\mathbb{R}".into(),
+        GroupKind::R(n) => format!("\\mathbb{{R}}^{{{n}}}"),
+    }
+}
+
+/// A number for LaTeX: `4.902149 \times 10^{-2}`.
+fn number_latex(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e4).contains(&x.abs()) {
+        return format!("{x:.6}");
+    }
+    let e = x.abs().log10().floor() as i32;
+    format!("{:.6} \\times 10^{{{e}}}", x / 10f64.powi(e))
+}
+
+fn complex_latex(re: f64, im: f64) -> String {
+    if im == 0.0 {
+        number_latex(re)
+    } else {
+        format!(
+            "{} {} {} i",
+            number_latex(re),
+            if im < 0.0 { "-" } else { "+" },
+            number_latex(im.abs())
+        )
+    }
+}
+
 fn at_text(at: &[(String, f64)]) -> String {
     at.iter()
         .map(|(c, v)| format!("{c} = {v}"))
@@ -176,15 +209,20 @@ fn at_text(at: &[(String, f64)]) -> String {
         .join(", ")
 }
 
+fn number_text(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e4).contains(&x.abs()) {
+        format!("{x:.6}")
+    } else {
+        format!("{x:.6e}")
+    }
+}
+
 fn complex_text(re: f64, im: f64) -> String {
     if im == 0.0 {
-        format!("{re:.6e}")
+        number_text(re)
     } else {
-        format!(
-            "{re:.6e} {} {:.6e}i",
-            if im < 0.0 { "-" } else { "+" },
-            im.abs()
-        )
+        let sign = if im < 0.0 { "-" } else { "+" };
+        format!("{} {sign} {}i", number_text(re), number_text(im.abs()))
     }
 }
 
@@ -557,9 +595,9 @@ pub fn latex(model: &Model, red: &Reduction) -> String {
     );
     let _ = writeln!(
         s,
-        "\\paragraph{{Model \\texttt{{{}}}.}} Configuration space ${}({}) \\times M$, shape $({})$; case: {}.",
+        "\\paragraph{{Model \\texttt{{{}}}.}} Configuration space ${} \\times M$ with group coordinates $({})$ and shape $({})$; case: {}.",
         latex_escape(&model.name),
-        model.group.name(),
+        group_latex(model.group),
         model.group_coords.iter().map(|c| crate::cas::print::latex_symbol(&crate::cas::Symbol::new(c, 0))).collect::<Vec<_>>().join(", "),
         model.shape_coords.iter().map(|c| crate::cas::print::latex_symbol(&crate::cas::Symbol::new(c, 0))).collect::<Vec<_>>().join(", "),
         red.case.name()
@@ -633,13 +671,22 @@ pub fn latex(model: &Model, red: &Reduction) -> String {
                 .join(", "),
             Eigenvalues::Numeric { values, .. } => values
                 .iter()
-                .map(|(re, im)| complex_text(*re, *im))
+                .map(|(re, im)| complex_latex(*re, *im))
                 .collect::<Vec<_>>()
                 .join(", "),
         };
         let at = match e {
             Eigenvalues::Numeric { at, .. } => {
-                format!(" \\quad \\text{{(defaults, {})}}", at_text(at))
+                format!(
+                    " \\quad \\text{{at the defaults and }} {}",
+                    at.iter()
+                        .map(|(c, v)| format!(
+                            "{} = {v}",
+                            crate::cas::print::latex_symbol(&crate::cas::Symbol::new(c, 0))
+                        ))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
             }
             _ => String::new(),
         };
