@@ -590,7 +590,7 @@ pub fn latex(model: &Model, red: &Reduction) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "% routh derive: model {} (requires \\usepackage{{amsmath}})",
+        "% routh derive: model {} (requires \\usepackage{{amsmath,amssymb}})",
         model.name
     );
     let _ = writeln!(
