@@ -312,3 +312,46 @@ fn torque_drives_agree_with_the_unreduced_shape_equation() {
         "{err}"
     );
 }
+
+#[test]
+fn reduction_refuses_what_it_cannot_reduce_and_never_panics() {
+    // (extra statements for the beanie or a whole model, what the error says
+    // — empty when the model must reduce).
+    let cases: [(&str, &str); 14] = [
+        ("lagrangian += theta'^3", "not quadratic in the velocities"),
+        ("lagrangian += phi'*phi", "linear in the velocity"),
+        ("lagrangian += -phi^2", ""),
+        ("lagrangian += x*theta'^2", "not SE2-invariant"),
+        ("rayleigh = x'^2", "the Rayleigh function of model"),
+        ("rayleigh = phi'^2", ""),
+        ("rayleigh = (phi' + theta')^2", ""),
+        ("constraint phi' = 0", "dependent"),
+        ("constraint x' = 0", "constraint 1 of model"),
+        ("constraint w_lat\ndrive phi torque", "torque drives of constrained models"),
+        ("model rigid\ngroup SE2(x, y, theta)\nparam m = 1, J = 1\nlagrangian = 1/2*m*(x'^2 + y'^2) + 1/2*J*theta'^2", ""),
+        ("model spin\ngroup SO2(theta)\nshape phi\nparam J = 1, K = 2\nlagrangian = 1/2*J*theta'^2 + 1/2*K*(theta' + phi')^2", ""),
+        ("model visc\ngroup SE2(x, y, theta)\nshape phi\nrayleigh = (x'*cos(theta) + y'*sin(theta))^2", "not determined"),
+        ("model floppy\ngroup SE2(x, y, theta)\nshape phi\nlagrangian = 1/2*phi'^2", "locked inertia tensor is singular"),
+    ];
+    for (i, (stmts, want)) in cases.iter().enumerate() {
+        let src = if stmts.starts_with("model ") {
+            stmts.to_string()
+        } else {
+            format!("model case{i} extends beanie\n{stmts}\n")
+        };
+        let name = src.split_whitespace().nth(1).unwrap().to_string();
+        let m = load_str(&format!("{name}.model"), &src, Some(&models_dir()))
+            .unwrap_or_else(|d| panic!("case {i} does not check:\n{d}"));
+        match reduce(&m) {
+            Ok(mut r) if want.is_empty() => {
+                let v = verify(&m, &mut r, 20, 5).unwrap();
+                assert!(v.max_relative_error < 1e-9, "case {i}: {v:?}");
+            }
+            Ok(_) => panic!("case {i} should be refused ({want})"),
+            Err(e) if !want.is_empty() => {
+                assert!(e.message.contains(want), "case {i}: {e}")
+            }
+            Err(e) => panic!("case {i} should reduce: {e}"),
+        }
+    }
+}

@@ -180,7 +180,7 @@ const MAX_FOLD_BITS: u64 = 1 << 16;
 ///
 /// Equal subtrees are one node; see the module documentation for the
 /// children-before-parents invariant.
-#[derive(Default)]
+#[derive(Default, Clone)]
 pub struct Arena {
     nodes: Vec<Node>,
     index: HashMap<Node, ExprId>,

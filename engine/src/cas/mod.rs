@@ -56,7 +56,7 @@ use normal::Gen;
 /// let one = cas.one();
 /// assert_eq!(cas.simplify(sum).unwrap(), one);
 /// ```
-#[derive(Default)]
+#[derive(Default, Clone)]
 pub struct Cas {
     arena: Arena,
     pub(crate) gens: Vec<Gen>,

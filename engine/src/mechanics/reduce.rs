@@ -415,11 +415,10 @@ fn neg(cas: &mut Cas, m: &Matrix) -> Result<Matrix, CasError> {
 
 /// Reduces a model.
 pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
-    let mut cas = Cas::new();
-    // Expressions are rebuilt in a fresh workspace (the model's stays
-    // untouched) by printing and parsing nothing: copy through text would
-    // lose sharing, so translate node by node.
-    let tr = |cas: &mut Cas, e: ExprId| copy_expr(&model.cas, cas, e);
+    // The reduction works in a copy of the model's workspace: the model's
+    // expressions keep their ids and their normal forms are already known.
+    let mut cas = model.cas.clone();
+    let tr = |_: &mut Cas, e: ExprId| e;
     let group = Group::new(&mut cas, model.group, &model.group_coords)?;
     let n = group.dim();
     let xi: Vec<Symbol> = model
@@ -1150,7 +1149,7 @@ fn equations(
     let mut second: Vec<(usize, Symbol, Option<ExprId>)> = Vec::new();
     let mut torque: Vec<(usize, ExprId)> = Vec::new();
     for (i, d) in model.drives.iter().enumerate() {
-        let law = d.law.map(|l| copy_expr(&model.cas, &mut cx.cas, l));
+        let law = d.law;
         let input = |name: String| Symbol::new(&fresh(model, name), 0);
         let rd = cx.sym(&cx.rdot[i].clone());
         match d.mode {
