@@ -10,22 +10,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use routh::mechanics::{reduce, report};
-use routh::model::load;
-
-const MODELS: [&str; 12] = [
-    "beanie",
-    "beanie_damped_a",
-    "beanie_damped_b",
-    "beanie_damped_c",
-    "beanie_nh_a",
-    "chaplygin_beanie",
-    "beanie_nh_c",
-    "stokes_car",
-    "car_on_ice",
-    "kinematic_car",
-    "three_link_swimmer",
-    "chaplygin_beanie_heading_control",
-];
+use routh::model::{load, BUNDLED as MODELS};
 
 fn best(runs: usize, mut f: impl FnMut()) -> Duration {
     let mut b = Duration::MAX;

@@ -6,21 +6,7 @@ use std::path::PathBuf;
 use routh::model::{load, DriveMode, GroupKind, Model};
 use routh::syntax::parse_expr;
 
-/// The bundled models, by the names tools rely on.
-pub const BUNDLED: [&str; 12] = [
-    "beanie",
-    "beanie_damped_a",
-    "beanie_damped_b",
-    "beanie_damped_c",
-    "beanie_nh_a",
-    "chaplygin_beanie",
-    "beanie_nh_c",
-    "stokes_car",
-    "car_on_ice",
-    "kinematic_car",
-    "three_link_swimmer",
-    "chaplygin_beanie_heading_control",
-];
+pub use routh::model::BUNDLED;
 
 pub fn models_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models")

@@ -20,6 +20,23 @@ use crate::cas::{Cas, ExprId, Symbol};
 use crate::diag::Diagnostics;
 pub use crate::syntax::ast::DriveMode;
 
+/// The bundled models (`models/NAME.model`), one per system of the
+/// thesis, by the names tools and documents rely on.
+pub const BUNDLED: [&str; 12] = [
+    "beanie",
+    "beanie_damped_a",
+    "beanie_damped_b",
+    "beanie_damped_c",
+    "beanie_nh_a",
+    "chaplygin_beanie",
+    "beanie_nh_c",
+    "stokes_car",
+    "car_on_ice",
+    "kinematic_car",
+    "three_link_swimmer",
+    "chaplygin_beanie_heading_control",
+];
+
 /// The symmetry groups a model may declare.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum GroupKind {
