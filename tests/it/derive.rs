@@ -355,3 +355,111 @@ fn reduction_refuses_what_it_cannot_reduce_and_never_panics() {
         }
     }
 }
+
+mod random_models {
+    //! Random symmetric models (the free beanie plus random invariant
+    //! terms, dissipation, constraints and drives): the reduction must agree
+    //! with the unreduced equations, whatever the combination.
+
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// A shape-dependent coefficient.
+    fn coefficient() -> impl Strategy<Value = String> {
+        (
+            -3i32..=3,
+            prop::sample::select(&["1", "cos(phi)", "sin(phi)", "cos(phi)^2", "sin(2*phi)"][..]),
+        )
+            .prop_map(|(k, f)| format!("({k}/10)*{f}"))
+    }
+
+    /// A body velocity or the shape velocity, written in the coordinates.
+    fn velocity() -> impl Strategy<Value = &'static str> {
+        prop::sample::select(
+            &[
+                "(x'*cos(theta) + y'*sin(theta))",
+                "(y'*cos(theta) - x'*sin(theta))",
+                "theta'",
+                "phi'",
+            ][..],
+        )
+    }
+
+    fn quadratic() -> impl Strategy<Value = String> {
+        prop::collection::vec((coefficient(), velocity(), velocity()), 1..4).prop_map(|ts| {
+            ts.iter()
+                .map(|(c, a, b)| format!("{c}*{a}*{b}"))
+                .collect::<Vec<_>>()
+                .join(" + ")
+        })
+    }
+
+    /// A one-form's value on the velocities, never identically zero.
+    fn linear() -> impl Strategy<Value = String> {
+        prop::collection::vec((coefficient(), velocity()), 1..3).prop_map(|ts| {
+            let body: Vec<String> = ts.iter().map(|(c, v)| format!("{c}*{v}")).collect();
+            format!("(x'*cos(theta) + y'*sin(theta)) + {}", body.join(" + "))
+        })
+    }
+
+    fn constraint() -> impl Strategy<Value = String> {
+        linear().prop_map(|w| format!("constraint {w} = 0"))
+    }
+
+    fn model() -> impl Strategy<Value = String> {
+        (
+            prop::option::of(quadratic()),
+            prop::option::of((coefficient(), linear())),
+            prop::option::of(constraint()),
+            prop::sample::select(
+                &["velocity", "acceleration = -phi - theta'", "torque = -phi'"][..],
+            ),
+        )
+            .prop_map(|(l, r, c, drive)| {
+                let mut s = String::from("model random extends beanie\n");
+                if let Some(l) = l {
+                    s.push_str(&format!("lagrangian += {l}\n"));
+                }
+                if let Some((_, w)) = r {
+                    // Chapter 3's form: half the square of a one-form.
+                    s.push_str(&format!("damping 2 on {w}\n"));
+                }
+                let has_c = c.is_some();
+                if let Some(c) = c {
+                    s.push_str(&format!("{c}\n"));
+                }
+                let drive = if has_c && drive.starts_with("torque") {
+                    "velocity"
+                } else {
+                    drive
+                };
+                s.push_str(&format!("drive phi {drive}\n"));
+                s
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: 40,
+            failure_persistence: None,
+            rng_seed: crate::ast::seed(),
+            ..ProptestConfig::default()
+        })]
+
+        #[test]
+        fn random_symmetric_models_reduce_correctly(src in model()) {
+            let m = load_str("random.model", &src, Some(&models_dir()))
+                .unwrap_or_else(|d| panic!("{src}\n{d}"));
+            match reduce(&m) {
+                Ok(mut r) => {
+                    let v = verify(&m, &mut r, 10, 3).unwrap_or_else(|e| panic!("{src}\n{e}"));
+                    prop_assert!(v.max_relative_error < 1e-8, "{}\n{:?}", src, v);
+                }
+                // The only refusals expected: a singular locked inertia or
+                // shape inertia from the random terms.
+                Err(e) => prop_assert!(e.message.contains("singular"), "{}\n{}", src, e),
+            }
+        }
+    }
+}

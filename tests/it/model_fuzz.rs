@@ -495,6 +495,35 @@ proptest! {
 
 proptest! {
     #![proptest_config(ProptestConfig {
+        cases: 250,
+        failure_persistence: None,
+        rng_seed: crate::ast::seed(),
+        ..ProptestConfig::default()
+    })]
+
+    /// Accepted models with generated statements: the reduction either
+    /// refuses them with a message or agrees with the unreduced equations.
+    #[test]
+    fn accepted_models_reduce_correctly_or_are_refused((name, src) in with_statements()) {
+        // The swimmer's reduction is heavy in the dev profile; its
+        // bundled form is checked in the derive tests.
+        if !name.starts_with("three_link") {
+            if let Ok(m) = load_str(&name, &src, Some(models_dir())) {
+                match routh::mechanics::reduce(&m) {
+                    Ok(mut r) => {
+                        if let Ok(v) = routh::mechanics::verify::verify(&m, &mut r, 5, 1) {
+                            prop_assert!(v.max_relative_error < 1e-6, "{src}\n{v:?}");
+                        }
+                    }
+                    Err(e) => prop_assert!(!e.message.is_empty()),
+                }
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
         cases: 300,
         failure_persistence: None,
         rng_seed: crate::ast::seed(),
