@@ -471,7 +471,7 @@ impl Arena {
                 Node::Pow(b, e) => {
                     // `1/0` absorbs a product: the whole product is undefined.
                     if self.as_num(*b).is_some_and(Zero::is_zero)
-                        && self.as_num(*e).is_some_and(Signed::is_negative)
+                        && self.as_num(*e).is_some_and(|q| q.is_negative())
                     {
                         return f;
                     }
@@ -590,7 +590,7 @@ impl Arena {
                 self.intern(Node::Pow(z, m1))
             });
         }
-        let bits = b.numer().bits().max(b.denom().bits()).max(1);
+        let bits = b.bits().max(1);
         if e.is_integer() {
             let n = e.to_integer();
             let n_abs = n.abs().to_u64()?;
@@ -607,9 +607,10 @@ impl Arena {
         let q = frac.denom().to_u32()?;
         let p = frac.numer().clone();
         if b.is_positive() {
-            if let (Some(rn), Some(rd)) =
-                (num::exact_root(b.numer(), q), num::exact_root(b.denom(), q))
-            {
+            if let (Some(rn), Some(rd)) = (
+                num::exact_root(&b.numer(), q),
+                num::exact_root(&b.denom(), q),
+            ) {
                 let root = Q::new(rn, rd);
                 let full = num::pow_q(&root, &(p + &int_part * BigInt::from(q)));
                 return Some(self.num(full));

@@ -13,7 +13,7 @@
 
 use std::cmp::Ordering;
 
-use num_traits::{One, Signed, Zero};
+use num_traits::{One, Zero};
 
 use super::error::CasError;
 use super::num::{self, Q};
@@ -509,7 +509,7 @@ impl Poly {
                     max_e * n as u64
                 )));
             }
-            let bits = c.numer().bits().max(c.denom().bits());
+            let bits = c.bits();
             if bits.saturating_mul(n as u64) > MAX_COEFF_BITS {
                 return Err(CasError::TooLarge(format!(
                     "a number of about {} digits",
@@ -653,11 +653,7 @@ impl Poly {
 
     /// The size in bits of the largest numerator or denominator.
     fn max_coeff_bits(&self) -> u64 {
-        self.terms
-            .iter()
-            .map(|(_, c)| c.numer().bits().max(c.denom().bits()))
-            .max()
-            .unwrap_or(0)
+        self.terms.iter().map(|(_, c)| c.bits()).max().unwrap_or(0)
     }
 
     /// The positive rational content (gcd of numerators over lcm of denominators).
@@ -958,14 +954,19 @@ fn int_mod(n: &num_bigint::BigInt) -> u64 {
 
 /// The residue of a rational, if its denominator is invertible.
 fn q_mod(q: &Q) -> Option<u64> {
-    if q.is_integer() {
-        return Some(int_mod(q.numer()));
+    if let Some((n, d)) = q.small() {
+        let n = n.rem_euclid(P as i64) as u64;
+        if d == 1 {
+            return Some(n);
+        }
+        let d = (d as u64) % P;
+        return (d != 0).then(|| mulmod(n, invmod(d)));
     }
-    let d = int_mod(q.denom());
+    let d = int_mod(&q.denom());
     if d == 0 {
         return None;
     }
-    Some(mulmod(int_mod(q.numer()), invmod(d)))
+    Some(mulmod(int_mod(&q.numer()), invmod(d)))
 }
 
 /// A deterministic pseudo-random residue for variable `v` in attempt `k`.

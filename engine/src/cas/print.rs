@@ -85,7 +85,7 @@ fn is_product_like(a: &Arena, e: ExprId) -> bool {
 }
 
 fn is_half(q: &Q) -> bool {
-    *q.numer() == 1.into() && *q.denom() == 2.into()
+    q.small() == Some((1, 2))
 }
 
 // ----- Text -------------------------------------------------------------------
