@@ -530,3 +530,58 @@ pub fn add_q(a: &Q, b: &Q) -> Q {
 pub fn add_assign_q(a: &mut Q, b: &Q) {
     *a += b;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use num_rational::BigRational;
+    use proptest::prelude::*;
+
+    fn big(q: &Q) -> BigRational {
+        BigRational::new(q.numer(), q.denom())
+    }
+
+    fn value() -> impl Strategy<Value = Q> {
+        let edge = prop::sample::select(vec![
+            i64::MIN,
+            i64::MIN + 1,
+            -1,
+            0,
+            1,
+            i64::MAX - 1,
+            i64::MAX,
+            1 << 62,
+            3,
+        ]);
+        (
+            prop_oneof![edge.clone(), any::<i64>(), -1000i64..1000],
+            prop_oneof![edge, any::<i64>(), 1i64..1000],
+        )
+            .prop_filter("non-zero denominator", |(_, d)| *d != 0)
+            .prop_map(|(n, d)| Q::new(BigInt::from(n), BigInt::from(d)))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, ..ProptestConfig::default() })]
+
+        /// Every operation agrees with `BigRational`, and the representation
+        /// stays canonical (so `==` and hashing are exact).
+        #[test]
+        fn small_rationals_agree_with_big_rationals(a in value(), b in value()) {
+            let (ba, bb) = (big(&a), big(&b));
+            prop_assert_eq!(big(&(&a + &b)), &ba + &bb);
+            prop_assert_eq!(big(&(&a - &b)), &ba - &bb);
+            prop_assert_eq!(big(&(&a * &b)), &ba * &bb);
+            if !b.is_zero() {
+                prop_assert_eq!(big(&(&a / &b)), &ba / &bb);
+            }
+            prop_assert_eq!(big(&-&a), -ba.clone());
+            prop_assert_eq!(a.cmp(&b), ba.cmp(&bb));
+            prop_assert_eq!(big(&a.floor()), ba.floor());
+            // Canonical: the same value built another way is equal.
+            let again = Q::new(ba.numer().clone() * 3, ba.denom().clone() * 3);
+            prop_assert_eq!(&again, &a);
+            prop_assert!(matches!(a, Q::Big(_)) == (ba.numer().to_i64().is_none() || ba.denom().to_i64().is_none()));
+        }
+    }
+}
