@@ -66,6 +66,8 @@ pub struct Cas {
     /// Numerator and denominator in sines and cosines of the expressions
     /// [`Cas::rf_to_expr`] built (for [`Cas::present`]).
     pub(crate) trig_cache: HashMap<ExprId, (poly::Poly, poly::Poly)>,
+    /// Square-free decompositions already computed for presentation.
+    pub(crate) square_free_cache: HashMap<poly::Poly, Vec<(poly::Poly, u32)>>,
     pub(crate) budget: Budget,
     /// Nesting of normal-form computations; the work budget restarts at 0.
     pub(crate) nf_depth: u32,

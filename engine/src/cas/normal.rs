@@ -1012,7 +1012,14 @@ impl Cas {
         // Repeated factors of a denominator are shown as powers,
         // (1 + cos x)^2 rather than expanded; numerators stay expanded.
         let factors = if square_free_parts && (2..=SQUARE_FREE_MAX_TERMS).contains(&rest.len()) {
-            square_free(&rest, &self.budget).unwrap_or_default()
+            match self.square_free_cache.get(&rest) {
+                Some(f) => f.clone(),
+                None => {
+                    let f = square_free(&rest, &self.budget).unwrap_or_default();
+                    self.square_free_cache.insert(rest.clone(), f.clone());
+                    f
+                }
+            }
         } else {
             Vec::new()
         };
