@@ -115,6 +115,21 @@ impl Cas {
         if let Some(&s) = self.simplify_cache.get(&e) {
             return Ok(s);
         }
+        // Polynomials in symbols and sines and cosines of symbols (kinetic
+        // energies, mass matrices) have their canonical form directly in the
+        // free ring, reduced by sin² = 1 − cos²: no tan(a/2) fractions.
+        if let Some(out) = self.trig_polynomial_form(e) {
+            self.simplify_cache.insert(e, out);
+            self.simplify_cache.insert(out, out);
+            return Ok(out);
+        }
+        self.simplify_half_angle(e)
+    }
+
+    /// [`Cas::simplify`] through the half-angle normal form only (the
+    /// reference the fast path is tested against).
+    #[doc(hidden)]
+    pub fn simplify_half_angle(&mut self, e: ExprId) -> Result<ExprId, CasError> {
         let rf = self.normal_form(e)?;
         let out = if !rf.is_zero() && !self.rf_is_exact(&rf) && self.rf_numerically_zero(&rf) {
             self.arena.zero()

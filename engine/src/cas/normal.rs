@@ -1203,6 +1203,59 @@ impl Cas {
     /// determinant is a polynomial identity, so it commutes with applying
     /// `sin² + cos² = 1` afterwards, and the free ring's degrees are half
     /// those of the `tan(a/2)` representation.
+    /// The canonical form of a polynomial in symbols and in sines and
+    /// cosines of symbols, computed in the free ring and reduced by
+    /// `sin² a = 1 − cos² a` (each sine to the first power at most): the
+    /// unique representative the half-angle form presents, so the result is
+    /// the same expression `simplify` would give. `None` outside that class
+    /// or for high trigonometric degrees (left to the guarded path).
+    pub(crate) fn trig_polynomial_form(&mut self, e: ExprId) -> Option<ExprId> {
+        let p = self.free_poly(e)?;
+        let mut sines: Vec<(Var, Var)> = Vec::new();
+        for v in p.vars() {
+            match self.gens[v as usize].kind {
+                GenKind::Sin { cos } => sines.push((v, cos)),
+                GenKind::Cos | GenKind::Atom => {}
+                _ => return None,
+            }
+            if p.degree(v) as u64 > MAX_TRIG_DEGREE / 2 {
+                return None;
+            }
+        }
+        let bud = self.budget.clone();
+        let mut p = p;
+        for (s, c) in sines {
+            let d = p.degree(s);
+            if d < 2 {
+                continue;
+            }
+            // p = Σ p_k s^k  →  Σ p_k s^(k mod 2) (1 − c²)^(k div 2)
+            let one_minus_c2 = Poly::one().sub(&Poly::monomial(Mono::var(c, 2), Q::one()));
+            let mut by_power: Vec<Vec<(Mono, Q)>> = vec![Vec::new(); d as usize + 1];
+            for (m, q) in p.terms() {
+                let (k, rest) = m.split(s);
+                by_power[k as usize].push((rest, q.clone()));
+            }
+            let mut out = Poly::zero();
+            let mut power = Poly::one();
+            for (k, terms) in by_power.into_iter().enumerate() {
+                if k >= 2 && k % 2 == 0 {
+                    power = power.mul(&one_minus_c2, &bud).ok()?;
+                }
+                if terms.is_empty() {
+                    continue;
+                }
+                let mut part = Poly::from_terms(terms).mul(&power, &bud).ok()?;
+                if k % 2 == 1 {
+                    part = part.mul(&Poly::var(s), &bud).ok()?;
+                }
+                out = out.add(&part);
+            }
+            p = out;
+        }
+        Some(self.factored_expr(&p, false))
+    }
+
     pub(crate) fn free_poly(&mut self, e: ExprId) -> Option<Poly> {
         let mut memo = std::collections::HashMap::new();
         self.free_poly_rec(e, &mut memo)
@@ -1247,9 +1300,64 @@ impl Cas {
                 let (c, s) = self.cos_sin(a);
                 Poly::var(if f == Func::Sin { s } else { c })
             }
+            Node::Func(f @ (Func::Sin | Func::Cos), a) => {
+                // An integer combination of symbols, Σ kᵢ aᵢ: cos + i sin of
+                // it is Π (cos aᵢ + i sin aᵢ)^kᵢ.
+                let combo = self.integer_combination(a)?;
+                let (mut re, mut im) = (Poly::one(), Poly::zero());
+                for (sym, k) in combo {
+                    if k.unsigned_abs() > 32 {
+                        return None;
+                    }
+                    let (c, s) = self.cos_sin(sym);
+                    let sp = if k < 0 {
+                        Poly::var(s).neg()
+                    } else {
+                        Poly::var(s)
+                    };
+                    for _ in 0..k.unsigned_abs() {
+                        let r = re
+                            .mul(&Poly::var(c), &bud)
+                            .ok()?
+                            .sub(&im.mul(&sp, &bud).ok()?);
+                        let i = re
+                            .mul(&sp, &bud)
+                            .ok()?
+                            .add(&im.mul(&Poly::var(c), &bud).ok()?);
+                        re = r;
+                        im = i;
+                    }
+                }
+                if f == Func::Sin {
+                    im
+                } else {
+                    re
+                }
+            }
             Node::Func(..) => return None,
         };
         memo.insert(e, p.clone());
         Some(p)
+    }
+
+    /// `a` as `Σ kᵢ symᵢ` with integer `kᵢ`, if it is one.
+    fn integer_combination(&self, a: ExprId) -> Option<Vec<(ExprId, i64)>> {
+        let term = |t: ExprId| -> Option<(ExprId, i64)> {
+            match self.arena.node(t) {
+                Node::Sym(_) => Some((t, 1)),
+                Node::Mul(fs) if fs.len() == 2 => {
+                    let k = self.arena.as_num(fs[0])?;
+                    if !k.is_integer() || self.arena.as_symbol(fs[1]).is_none() {
+                        return None;
+                    }
+                    Some((fs[1], k.to_integer().to_i64()?))
+                }
+                _ => None,
+            }
+        };
+        match self.arena.node(a) {
+            Node::Add(ts) => ts.iter().map(|&t| term(t)).collect(),
+            _ => Some(vec![term(a)?]),
+        }
     }
 }

@@ -189,6 +189,9 @@ impl Cas {
                 }
             }
         }
+        // Angles in canonical order, so the form does not depend on how
+        // generators happen to be numbered.
+        angles.sort_by(|a, b| self.arena.cmp(a.2, b.2));
         let n = angles.len();
         // Σ over canonical frequencies: (coefficient of cos, of sin) as
         // polynomials in the other generators.

@@ -431,3 +431,60 @@ fn jacobian_and_hessian() {
     let det = j.det(&mut cas).unwrap();
     assert_eq!(cas.to_text(det), "x");
 }
+
+/// The free-ring path of `simplify` for trigonometric polynomials gives
+/// exactly the expression of the half-angle normal form.
+#[test]
+fn trig_polynomials_take_the_free_ring_path_to_the_same_form() {
+    let atoms = [
+        "x",
+        "y'",
+        "m",
+        "sin(a)",
+        "cos(a)",
+        "sin(b)",
+        "cos(b)",
+        "2",
+        "1/2",
+        "-3",
+        "sin(a + b)",
+        "cos(2*a - b)",
+        "cos(b - 3*a)",
+    ];
+    let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut next = |n: usize| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % n as u64) as usize
+    };
+    for _ in 0..300 {
+        let mut terms = Vec::new();
+        for _ in 0..1 + next(5) {
+            let mut factors = Vec::new();
+            for _ in 0..1 + next(4) {
+                let a = atoms[next(atoms.len())];
+                let k = 1 + next(4);
+                factors.push(if k > 1 {
+                    format!("{a}^{k}")
+                } else {
+                    a.to_string()
+                });
+            }
+            terms.push(factors.join("*"));
+        }
+        let src = format!(
+            "({})*({} + sin(a)^2)",
+            terms.join(" + "),
+            atoms[next(atoms.len())]
+        );
+        let mut fast = Cas::new();
+        let e = parse_expr(&mut fast, &src).unwrap();
+        assert!(fast.trig_polynomial_form(e).is_some(), "{src}");
+        let f = fast.simplify(e).unwrap();
+        let mut slow = Cas::new();
+        let e2 = parse_expr(&mut slow, &src).unwrap();
+        let s = slow.simplify_half_angle(e2).unwrap();
+        assert_eq!(fast.to_text(f), slow.to_text(s), "{src}");
+    }
+}
