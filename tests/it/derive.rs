@@ -463,3 +463,41 @@ mod random_models {
         }
     }
 }
+
+#[test]
+fn curvature_is_the_definition() {
+    // DA(∂_i, ∂_j) = ∂A_j/∂r^i − ∂A_i/∂r^j − [A_i, A_j], computed here from
+    // the connection directly, for every connection of every bundled model.
+    for name in BUNDLED {
+        let (m, mut r) = derive(name);
+        let conns = [
+            ("mechanical", r.mechanical_connection.clone()),
+            ("stokes", r.stokes_connection.clone()),
+            ("nonholonomic", r.nonholonomic_connection.clone()),
+        ];
+        for (key, conn) in conns {
+            let Some(a) = conn else { continue };
+            let curv = r.curvature.get(key).cloned().unwrap_or_default();
+            assert_eq!(curv.is_empty(), m.shape_coords.len() < 2, "{name} {key}");
+            for ((i, j), v) in curv {
+                let ri = routh::cas::Symbol::new(&m.shape_coords[i], 0);
+                let rj = routh::cas::Symbol::new(&m.shape_coords[j], 0);
+                let col = |c: usize| -> Vec<routh::cas::ExprId> {
+                    (0..a.rows()).map(|k| a.get(k, c)).collect()
+                };
+                let (ai, aj) = (col(i), col(j));
+                let br = r.group.bracket(&mut r.cas, &ai, &aj);
+                for k in 0..a.rows() {
+                    let d1 = r.cas.diff(aj[k], &ri);
+                    let d2 = r.cas.diff(ai[k], &rj);
+                    let e = r.cas.sub(d1, d2);
+                    let e = r.cas.sub(e, br[k]);
+                    assert!(
+                        r.cas.equal(e, v[k]).unwrap(),
+                        "{name} {key} DA({i},{j})[{k}]"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -535,16 +535,24 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
             Err(e) => return Err(e.into()),
         };
         let a = inv.mul(&mut cx.cas, &b)?;
-        // m − Bᵀ A, each entry normalised once.
+        // m − Bᵀ A = (d m − Bᵀ adj B) / d with d = det I and adj = d I⁻¹:
+        // the numerator is a trigonometric polynomial (a cheap canonical
+        // form), and each entry is cancelled once.
+        let d = i_loc.det(&mut cx.cas)?;
+        let adj = inv.scale(&mut cx.cas, d)?;
         let mut rsm_data = Vec::with_capacity(m_dim * m_dim);
         for i in 0..m_dim {
             for j in 0..m_dim {
-                let mut terms = vec![ms.get(i, j)];
+                let mut terms = vec![cx.cas.mul2(d, ms.get(i, j))];
                 for k in 0..n {
-                    let p = cx.cas.mul2(b.get(k, i), a.get(k, j));
-                    terms.push(cx.cas.neg(p));
+                    for l in 0..n {
+                        let p = cx.cas.mul(&[b.get(k, i), adj.get(k, l), b.get(l, j)]);
+                        terms.push(cx.cas.neg(p));
+                    }
                 }
-                let e = cx.cas.add(&terms);
+                let num = cx.cas.add(&terms);
+                let num = cx.simp(num)?;
+                let e = cx.cas.div(num, d);
                 rsm_data.push(cx.simp(e)?);
             }
         }
@@ -903,8 +911,25 @@ fn mechanical_curvature(
     b: &Matrix,
     a: &Matrix,
 ) -> Result<Curvature, ReduceError> {
+    // With d = det I, adj = d I⁻¹ and P = adj B (polynomial), A = P / d and
+    // DA(∂_i, ∂_j) = (adj w − [P_i, P_j]) / d², where
+    // w = d (∂_i B_j − ∂_j B_i) − (∂_i I) P_j + (∂_j I) P_i:
+    // every numerator is a trigonometric polynomial.
     let n = a.rows();
     let m = a.cols();
+    let d = i_loc.det(&mut cx.cas)?;
+    let adj = inv.scale(&mut cx.cas, d)?;
+    let mut pm = Vec::with_capacity(n * m);
+    for k in 0..n {
+        for j in 0..m {
+            let t: Vec<ExprId> = (0..n)
+                .map(|l| cx.cas.mul2(adj.get(k, l), b.get(l, j)))
+                .collect();
+            let e = cx.cas.add(&t);
+            pm.push(cx.simp(e)?);
+        }
+    }
+    let p = Matrix::new(n, m, pm);
     let d_i: Vec<Matrix> = (0..m)
         .map(|k| {
             let rk = cx.r[k].clone();
@@ -916,32 +941,35 @@ fn mechanical_curvature(
             Matrix::new(n, n, data)
         })
         .collect();
+    let d2 = cx.cas.powi(d, 2);
     let mut out = Vec::new();
     for i in 0..m {
         for j in i + 1..m {
             let (ri, rj) = (cx.r[i].clone(), cx.r[j].clone());
-            // v = ∂_i B_j − ∂_j B_i − (∂_i I) A_j + (∂_j I) A_i
-            let mut v = Vec::with_capacity(n);
+            let mut w = Vec::with_capacity(n);
             for k in 0..n {
-                let mut t = Vec::new();
-                t.push(cx.cas.diff(b.get(k, j), &ri));
-                let d = cx.cas.diff(b.get(k, i), &rj);
-                t.push(cx.cas.neg(d));
+                let db = cx.cas.diff(b.get(k, j), &ri);
+                let db2 = cx.cas.diff(b.get(k, i), &rj);
+                let curl = cx.cas.sub(db, db2);
+                let mut t = vec![cx.cas.mul2(d, curl)];
                 for l in 0..n {
-                    let x = cx.cas.mul2(d_i[i].get(k, l), a.get(l, j));
+                    let x = cx.cas.mul2(d_i[i].get(k, l), p.get(l, j));
                     t.push(cx.cas.neg(x));
-                    t.push(cx.cas.mul2(d_i[j].get(k, l), a.get(l, i)));
+                    t.push(cx.cas.mul2(d_i[j].get(k, l), p.get(l, i)));
                 }
-                v.push(cx.cas.add(&t));
+                let e = cx.cas.add(&t);
+                w.push(cx.simp(e)?);
             }
-            let ai = column(a, i);
-            let aj = column(a, j);
-            let br = cx.group.bracket(&mut cx.cas, &ai, &aj);
+            let pi = column(&p, i);
+            let pj = column(&p, j);
+            let br = cx.group.bracket(&mut cx.cas, &pi, &pj);
             let mut da = Vec::with_capacity(n);
             for k in 0..n {
-                let mut t: Vec<ExprId> = (0..n).map(|l| cx.cas.mul2(inv.get(k, l), v[l])).collect();
+                let mut t: Vec<ExprId> = (0..n).map(|l| cx.cas.mul2(adj.get(k, l), w[l])).collect();
                 t.push(cx.cas.neg(br[k]));
-                let e = cx.cas.add(&t);
+                let num = cx.cas.add(&t);
+                let num = cx.simp(num)?;
+                let e = cx.cas.div(num, d2);
                 da.push(cx.simp(e)?);
             }
             out.push(((i, j), da));
