@@ -1253,7 +1253,9 @@ impl Cas {
             }
             p = out;
         }
-        Some(self.factored_expr(&p, false))
+        let out = self.factored_expr(&p, false);
+        self.trig_cache.entry(out).or_insert((p, Poly::one()));
+        Some(out)
     }
 
     pub(crate) fn free_poly(&mut self, e: ExprId) -> Option<Poly> {

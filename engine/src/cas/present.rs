@@ -110,17 +110,26 @@ impl Cas {
     /// function, as an expression in the `routh simplify` syntax.
     pub fn present(&mut self, e: ExprId) -> Result<ExprId, CasError> {
         let canonical = self.simplify(e)?;
-        let rf = (*self.normal_form(canonical)?).clone();
-        if rf.num.is_zero() || rf.num.len() + rf.den.len() <= 3 {
+        // The sine-cosine form, as the canonical form was built from it.
+        let (num, den) = match self.trig_cache.get(&canonical) {
+            Some(t) => t.clone(),
+            None => {
+                let rf = (*self.normal_form(canonical)?).clone();
+                self.untan(rf.num, rf.den)?
+            }
+        };
+        let trig = num.vars().into_iter().chain(den.vars()).any(|v| {
+            matches!(
+                self.gens[v as usize].kind,
+                GenKind::Cos | GenKind::Sin { .. }
+            )
+        });
+        if num.is_zero() || (!trig && num.len() + den.len() <= 3) {
             // Nothing to gain on a monomial or two.
             return Ok(canonical);
         }
         let mut best = canonical;
         let mut best_len = self.to_text(canonical).len();
-        let (num, den) = match self.trig_cache.get(&canonical) {
-            Some(t) => t.clone(),
-            None => self.untan(rf.num.clone(), rf.den.clone())?,
-        };
         let nums = self.forms(&num, false);
         let dens = if den.is_one() {
             vec![self.arena.one()]
