@@ -199,6 +199,19 @@ impl Group {
         self.coords.len()
     }
 
+    /// The group velocity `ġ = T(g) ξ` of a body velocity.
+    pub fn reconstruct(&self, cas: &mut Cas, xi: &[ExprId]) -> Vec<ExprId> {
+        let n = self.dim();
+        (0..n)
+            .map(|i| {
+                let terms: Vec<ExprId> = (0..n)
+                    .map(|a| cas.mul2(self.reconstruction.get(i, a), xi[a]))
+                    .collect();
+                cas.add(&terms)
+            })
+            .collect()
+    }
+
     /// `[ξ, η]` from the structure constants.
     pub fn bracket(&self, cas: &mut Cas, xi: &[ExprId], eta: &[ExprId]) -> Vec<ExprId> {
         let n = self.dim();

@@ -235,19 +235,15 @@ impl Ctx<'_> {
     /// `e` with the group velocities written through the body velocity,
     /// `ġ = T(g) ξ`, in canonical form.
     fn body_form(&mut self, e: ExprId) -> Result<ExprId, ReduceError> {
-        let n = self.group.dim();
-        let mut map = Vec::with_capacity(n);
-        for i in 0..n {
-            let terms: Vec<ExprId> = (0..n)
-                .map(|a| {
-                    let x = self.cas.symbol(self.xi[a].clone());
-                    self.cas.mul2(self.group.reconstruction.get(i, a), x)
-                })
-                .collect();
-            let v = self.cas.symbol(Symbol::new(&self.group.coords[i], 1));
-            let t = self.cas.add(&terms);
-            map.push((v, t));
-        }
+        let xs: Vec<ExprId> = self.xi.iter().map(|x| self.cas.symbol(x.clone())).collect();
+        let gdot = self.group.reconstruct(&mut self.cas, &xs);
+        let map: Vec<(ExprId, ExprId)> = self
+            .group
+            .coords
+            .iter()
+            .zip(gdot)
+            .map(|(c, g)| (self.cas.symbol(Symbol::new(c, 1)), g))
+            .collect();
         let s = self.cas.subst(e, &map);
         self.simp(s)
     }
@@ -426,16 +422,8 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
         .iter()
         .map(|c| Symbol::new(&fresh(model, format!("xi_{c}")), 0))
         .collect();
-    let r: Vec<Symbol> = model
-        .shape_coords
-        .iter()
-        .map(|c| Symbol::new(c, 0))
-        .collect();
-    let rdot: Vec<Symbol> = model
-        .shape_coords
-        .iter()
-        .map(|c| Symbol::new(c, 1))
-        .collect();
+    let r = model.shape_symbols(0);
+    let rdot = model.shape_symbols(1);
     let mut to_body = Vec::new();
     for (c, x) in model.group_coords.iter().zip(&xi) {
         let q = cas.symbol(Symbol::new(c, 0));
@@ -1324,7 +1312,7 @@ fn equations(
         .map(|i| second.iter().find(|s| s.0 == i).and_then(|s| s.2))
         .collect();
     // ġ = T(g) ξ.
-    let gdot = mat_vec(&mut cx.cas, &cx.group.reconstruction.clone(), &xi_expr);
+    let gdot = cx.group.reconstruct(&mut cx.cas, &xi_expr);
     // Group velocities in laws (acceleration laws may use θ', …).
     let mut gvel_map: Vec<(ExprId, ExprId)> = Vec::new();
     for (c, &gd) in model.group_coords.iter().zip(&gdot) {

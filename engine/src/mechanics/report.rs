@@ -228,19 +228,7 @@ fn complex_text(re: f64, im: f64) -> String {
 
 /// The readable text report.
 pub fn text(model: &Model, red: &Reduction) -> String {
-    let mut s = String::new();
-    let _ = write!(s, "model {}", model.name);
-    if !model.ancestors.is_empty() {
-        let _ = write!(s, " (extends {})", model.ancestors.join(" <- "));
-    }
-    let _ = writeln!(s);
-    let _ = writeln!(
-        s,
-        "configuration  {}({}) x shape({})",
-        model.group.name(),
-        model.group_coords.join(", "),
-        model.shape_coords.join(", ")
-    );
+    let mut s = model.heading("");
     let verdict = |v: Option<bool>| match v {
         None => "none",
         Some(true) => "invariant",

@@ -153,22 +153,10 @@ pub fn verify(
     };
 
     // Reduced: group velocity G = T(g) ξ and its time derivative.
-    let t = red.group.reconstruction.clone();
-    let gvel: Vec<ExprId> = (0..ng)
-        .map(|i| {
-            let terms: Vec<ExprId> = (0..ng)
-                .map(|j| cas.mul2(t.get(i, j), red.xi_body[j]))
-                .collect();
-            cas.add(&terms)
-        })
-        .collect();
+    let gvel = red.group.reconstruct(cas, &red.xi_body);
     let momenta = red.momenta.clone();
     let has_momenta = !momenta.is_empty();
-    let rdd: Vec<Symbol> = model
-        .shape_coords
-        .iter()
-        .map(|c| Symbol::new(c, 2))
-        .collect();
+    let rdd = model.shape_symbols(2);
     let mut gacc = Vec::new();
     if has_momenta {
         for &gv in &gvel {

@@ -266,6 +266,31 @@ impl Model {
             .collect()
     }
 
+    /// The shape coordinates' symbols with `primes` time derivatives.
+    pub fn shape_symbols(&self, primes: u8) -> Vec<Symbol> {
+        self.shape_coords
+            .iter()
+            .map(|c| Symbol::new(c, primes))
+            .collect()
+    }
+
+    /// The first two lines of every report: name, ancestry, configuration
+    /// space (the second indented by `indent`).
+    pub fn heading(&self, indent: &str) -> String {
+        let mut s = format!("model {}", self.name);
+        if !self.ancestors.is_empty() {
+            let _ = write!(s, " (extends {})", self.ancestors.join(" <- "));
+        }
+        let _ = writeln!(
+            s,
+            "\n{indent}configuration  {}({}) x shape({})",
+            self.group.name(),
+            self.group_coords.join(", "),
+            self.shape_coords.join(", ")
+        );
+        s
+    }
+
     /// A parameter by name.
     pub fn param(&self, name: &str) -> Option<&Param> {
         self.params.iter().find(|p| p.name == name)
@@ -274,19 +299,7 @@ impl Model {
     /// A readable summary: what `routh check` prints.
     pub fn summary(&self) -> String {
         let cas = &self.cas;
-        let mut s = String::new();
-        let _ = write!(s, "model {}", self.name);
-        if !self.ancestors.is_empty() {
-            let _ = write!(s, " (extends {})", self.ancestors.join(" <- "));
-        }
-        let _ = writeln!(s);
-        let _ = writeln!(
-            s,
-            "  configuration  {}({}) x shape({})",
-            self.group.name(),
-            self.group_coords.join(", "),
-            self.shape_coords.join(", ")
-        );
+        let mut s = self.heading("  ");
         if !self.params.is_empty() {
             let _ = writeln!(s, "  parameters");
             let w = self.params.iter().map(|p| p.name.len()).max().unwrap_or(0);
