@@ -3,7 +3,7 @@
 //! All three work on the DAG with a memo, so shared subexpressions are
 //! processed once, and rebuild through the canonicalising constructors.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use super::expr::{ExprId, Func, Node, Symbol};
 use super::Cas;
@@ -13,7 +13,7 @@ impl Cas {
     /// simplified (call [`Cas::simplify`] for the normal form).
     pub fn diff(&mut self, e: ExprId, x: &Symbol) -> ExprId {
         let xid = self.symbol(x.clone());
-        let mut memo = HashMap::new();
+        let mut memo = HashMap::default();
         self.diff_rec(e, xid, &mut memo)
     }
 
@@ -150,7 +150,7 @@ impl Cas {
     /// Replaces every occurrence of each `from` node by its `to` (all at once).
     pub fn subst(&mut self, e: ExprId, map: &[(ExprId, ExprId)]) -> ExprId {
         let table: HashMap<ExprId, ExprId> = map.iter().copied().collect();
-        let mut memo = HashMap::new();
+        let mut memo = HashMap::default();
         self.subst_rec(e, &table, &mut memo)
     }
 

@@ -5,7 +5,7 @@
 //! becomes one instruction evaluated once, and evaluation is a single loop
 //! over a register file with no allocation.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use thiserror::Error;
 
@@ -52,7 +52,7 @@ fn pow_f64(b: f64, e: f64) -> f64 {
 impl Cas {
     /// Evaluates `e` with symbol values from `env`.
     pub fn eval(&self, e: ExprId, env: &dyn Fn(&Symbol) -> Option<f64>) -> Result<f64, EvalError> {
-        let mut memo: HashMap<ExprId, f64> = HashMap::new();
+        let mut memo: HashMap<ExprId, f64> = HashMap::default();
         let v = self.eval_rec(e, env, &mut memo)?;
         if v.is_finite() {
             Ok(v)

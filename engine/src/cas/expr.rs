@@ -15,8 +15,8 @@
 //! Construction never expands products or applies identities; that is the job
 //! of the normal form in [`crate::cas::normal`].
 
+use rustc_hash::FxHashMap as HashMap;
 use std::cmp::Ordering;
-use std::collections::HashMap;
 use std::fmt;
 
 use num_bigint::BigInt;
@@ -183,7 +183,13 @@ const MAX_FOLD_BITS: u64 = 1 << 16;
 #[derive(Default, Clone)]
 pub struct Arena {
     nodes: Vec<Node>,
-    index: HashMap<Node, ExprId>,
+    /// `(hash of the node, its id)`, found by comparing against `nodes`.
+    index: hashbrown::HashTable<(u64, ExprId)>,
+}
+
+fn hash_node(node: &Node) -> u64 {
+    use std::hash::BuildHasher;
+    rustc_hash::FxBuildHasher.hash_one(node)
 }
 
 impl Arena {
@@ -210,12 +216,17 @@ impl Arena {
     /// Interns a node without any canonicalisation; callers guarantee the
     /// node is already canonical.
     fn intern(&mut self, node: Node) -> ExprId {
-        if let Some(&id) = self.index.get(&node) {
+        let hash = hash_node(&node);
+        let nodes = &self.nodes;
+        if let Some(&(_, id)) = self
+            .index
+            .find(hash, |&(h, id)| h == hash && nodes[id.index()] == node)
+        {
             return id;
         }
         let id = ExprId(u32::try_from(self.nodes.len()).expect("arena exceeds u32 nodes"));
-        self.nodes.push(node.clone());
-        self.index.insert(node, id);
+        self.nodes.push(node);
+        self.index.insert_unique(hash, (hash, id), |&(h, _)| h);
         id
     }
 
@@ -248,7 +259,7 @@ impl Arena {
     /// counted every time they occur), saturating at `u64::MAX`: the size of
     /// its printed form, which can be exponential in the DAG size.
     pub fn tree_size(&self, e: ExprId) -> u64 {
-        let mut memo: HashMap<ExprId, u64> = HashMap::new();
+        let mut memo: HashMap<ExprId, u64> = HashMap::default();
         let mut stack = vec![(e, false)];
         while let Some((id, expanded)) = stack.pop() {
             if memo.contains_key(&id) {
@@ -484,17 +495,25 @@ impl Arena {
             }
         }
         parts.sort_by_key(|p| p.0);
-        let mut grouped: Vec<(ExprId, Vec<ExprId>)> = Vec::with_capacity(parts.len());
-        for (b, e) in parts {
-            match grouped.last_mut() {
-                Some((gb, es)) if *gb == b => es.push(e),
-                _ => grouped.push((b, vec![e])),
-            }
-        }
-        let mut out: Vec<ExprId> = Vec::with_capacity(grouped.len());
+        let mut out: Vec<ExprId> = Vec::with_capacity(parts.len() + 1);
         let mut renormalise = false;
-        for (b, es) in grouped {
-            let e = if es.len() == 1 { es[0] } else { self.add(&es) };
+        let mut exps: Vec<ExprId> = Vec::new();
+        let mut i = 0;
+        while i < parts.len() {
+            // The run of factors with the same base; their exponents add.
+            let b = parts[i].0;
+            let mut j = i + 1;
+            while j < parts.len() && parts[j].0 == b {
+                j += 1;
+            }
+            let e = if j == i + 1 {
+                parts[i].1
+            } else {
+                exps.clear();
+                exps.extend(parts[i..j].iter().map(|p| p.1));
+                self.add(&exps)
+            };
+            i = j;
             let p = self.pow(b, e);
             match self.node(p) {
                 Node::Num(q) => {
@@ -545,18 +564,19 @@ impl Arena {
                 return base;
             }
         }
-        match self.node(base).clone() {
+        match self.node(base) {
             Node::Num(b) => {
                 if b.is_one() {
                     return base;
                 }
                 if let Some(e) = exp_q {
+                    let b = b.clone();
                     if let Some(id) = self.fold_numeric_pow(&b, &e) {
                         return id;
                     }
                 }
             }
-            Node::Pow(b2, e2) => {
+            &Node::Pow(b2, e2) => {
                 if let Some(e) = &exp_q {
                     if e.is_integer() {
                         let ne = self.mul2(e2, exp);
@@ -567,6 +587,7 @@ impl Arena {
             Node::Mul(fs) => {
                 if let Some(e) = &exp_q {
                     if e.is_integer() {
+                        let fs = fs.clone();
                         let ps: Vec<ExprId> = fs.iter().map(|&f| self.pow(f, exp)).collect();
                         return self.mul(&ps);
                     }

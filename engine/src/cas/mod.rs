@@ -24,7 +24,7 @@ pub mod poly;
 pub mod present;
 pub mod print;
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 use std::ops::{Deref, DerefMut};
 use std::sync::Arc;
 
@@ -216,7 +216,7 @@ impl Cas {
 
     /// The symbols an expression depends on, sorted.
     pub fn free_symbols(&self, e: ExprId) -> Vec<Symbol> {
-        let mut seen = std::collections::HashSet::new();
+        let mut seen = rustc_hash::FxHashSet::default();
         let mut stack = vec![e];
         let mut out = Vec::new();
         while let Some(id) = stack.pop() {

@@ -229,7 +229,7 @@ impl Cas {
                     _ => rest.push((v, e)),
                 }
             }
-            term = term.mul_term(&Mono(rest), &Q::one());
+            term = term.mul_term(&Mono(rest.into()), &Q::one());
             again |= term.terms().iter().any(|(m, _)| reducible(m));
             all.extend(term.terms().iter().cloned());
         }
@@ -1259,14 +1259,14 @@ impl Cas {
     }
 
     pub(crate) fn free_poly(&mut self, e: ExprId) -> Option<Poly> {
-        let mut memo = std::collections::HashMap::new();
+        let mut memo = rustc_hash::FxHashMap::default();
         self.free_poly_rec(e, &mut memo)
     }
 
     fn free_poly_rec(
         &mut self,
         e: ExprId,
-        memo: &mut std::collections::HashMap<ExprId, Poly>,
+        memo: &mut rustc_hash::FxHashMap<ExprId, Poly>,
     ) -> Option<Poly> {
         if let Some(p) = memo.get(&e) {
             return Some(p.clone());

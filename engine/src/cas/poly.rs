@@ -104,12 +104,15 @@ impl Budget {
 /// A monomial: `(variable, exponent)` pairs sorted by variable, descending,
 /// with positive exponents.
 #[derive(Clone, PartialEq, Eq, Hash, Debug, Default)]
-pub struct Mono(pub Vec<(Var, u32)>);
+pub struct Mono(pub Exponents);
+
+/// The `(variable, exponent)` pairs of a monomial, inline up to four.
+pub type Exponents = smallvec::SmallVec<[(Var, u32); 4]>;
 
 impl Mono {
     /// The monomial 1.
     pub fn one() -> Mono {
-        Mono(Vec::new())
+        Mono(Exponents::new())
     }
 
     /// `v ^ e`.
@@ -117,7 +120,7 @@ impl Mono {
         if e == 0 {
             Mono::one()
         } else {
-            Mono(vec![(v, e)])
+            Mono(smallvec::smallvec![(v, e)])
         }
     }
 
@@ -143,7 +146,7 @@ impl Mono {
     /// The product of two monomials.
     pub fn mul(&self, other: &Mono) -> Mono {
         let (a, b) = (&self.0, &other.0);
-        let mut out = Vec::with_capacity(a.len() + b.len());
+        let mut out = Exponents::with_capacity(a.len() + b.len());
         let (mut i, mut j) = (0, 0);
         while i < a.len() && j < b.len() {
             match a[i].0.cmp(&b[j].0) {
@@ -169,7 +172,7 @@ impl Mono {
 
     /// `self / other` if `other` divides `self`.
     pub fn div(&self, other: &Mono) -> Option<Mono> {
-        let mut out = Vec::with_capacity(self.0.len());
+        let mut out = Exponents::with_capacity(self.0.len());
         let mut j = 0;
         for &(v, e) in &self.0 {
             if j < other.0.len() && other.0[j].0 > v {
@@ -196,7 +199,7 @@ impl Mono {
 
     /// The greatest common divisor of two monomials.
     pub fn gcd(&self, other: &Mono) -> Mono {
-        let mut out = Vec::new();
+        let mut out = Exponents::new();
         for &(v, e) in &self.0 {
             let f = other.degree(v);
             if f > 0 {

@@ -12,7 +12,7 @@ fn p(terms: &[(i64, &[(Var, u32)])]) -> Poly {
             .map(|(c, m)| {
                 let mut m = m.to_vec();
                 m.sort_by_key(|&(v, _)| std::cmp::Reverse(v));
-                (Mono(m), q(*c))
+                (Mono(m.into()), q(*c))
             })
             .collect(),
     )

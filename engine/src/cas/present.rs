@@ -233,7 +233,7 @@ impl Cas {
                     return None;
                 }
             }
-            let rest = Mono(rest);
+            let rest = Mono(rest.into());
             let scale = Q::new(1.into(), num_bigint::BigInt::from(1) << spec.shift);
             let two = Q::from_integer(2.into());
             for (k, g) in spec.terms {

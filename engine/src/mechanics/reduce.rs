@@ -112,7 +112,7 @@ pub struct Reduction {
     pub cas: Cas,
     /// The compact presentation of each expression of the objects and
     /// equations ([`Cas::present`]), for reports.
-    pub shown: std::collections::HashMap<ExprId, ExprId>,
+    pub shown: rustc_hash::FxHashMap<ExprId, ExprId>,
     /// The group, instantiated on the model's coordinates.
     pub group: Group,
     /// Body velocity symbols `xi_<coord>`.
@@ -206,7 +206,7 @@ struct Ctx<'m> {
     rdot: Vec<Symbol>,
     r: Vec<Symbol>,
     /// Invariant expressions in body form (see [`Ctx::invariance`]).
-    body: std::collections::HashMap<ExprId, ExprId>,
+    body: rustc_hash::FxHashMap<ExprId, ExprId>,
 }
 
 impl Ctx<'_> {
@@ -994,7 +994,7 @@ fn curvature(cx: &mut Ctx<'_>, a: &Matrix) -> Result<Curvature, ReduceError> {
 /// Copies an expression from one workspace into another.
 pub fn copy_expr(from: &Cas, to: &mut Cas, e: ExprId) -> ExprId {
     use crate::cas::Node;
-    let mut memo: std::collections::HashMap<ExprId, ExprId> = std::collections::HashMap::new();
+    let mut memo: rustc_hash::FxHashMap<ExprId, ExprId> = rustc_hash::FxHashMap::default();
     let mut stack = vec![e];
     while let Some(&top) = stack.last() {
         if memo.contains_key(&top) {

@@ -126,7 +126,7 @@ struct Checker<'f> {
     /// Problems reported while lowering (the lowering went on past them).
     recovered: usize,
     /// Depths of expressions seen (see [`Checker::depth`]).
-    depths: std::collections::HashMap<ExprId, u32>,
+    depths: rustc_hash::FxHashMap<ExprId, u32>,
     /// Unknown names already reported.
     unknown: std::collections::BTreeSet<String>,
     lagrangian: Vec<(&'f Expr, Span)>,

@@ -25,16 +25,23 @@ pub(crate) mod grammar {
 
 use grammar::{Grammar, Rule};
 
-/// Asks pest to record the literal tokens it tried, for messages such as
-/// "expected `=`" (a process-wide setting).
-fn detailed_errors() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| pest::set_error_detail(true));
+/// Parses `src` as `rule`. Recording the literal tokens pest tried (for
+/// messages such as "expected `=`") slows every parse, so it is switched on
+/// (process-wide, once and for all) only when a parse fails, and the failing
+/// text is parsed again to get the detailed error.
+fn parse_rule(
+    rule: Rule,
+    src: &str,
+) -> Result<pest::iterators::Pairs<'_, Rule>, pest::error::Error<Rule>> {
+    Grammar::parse(rule, src).or_else(|_| {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| pest::set_error_detail(true));
+        Grammar::parse(rule, src)
+    })
 }
 
 /// Parses a model file's text.
 pub fn parse_model(file: SourceId, src: &str) -> Result<ModelFile, Diagnostic> {
-    detailed_errors();
     if src.contains('\0') {
         let at = src.find('\0').unwrap_or(0);
         return Err(Diagnostic::error(
@@ -43,8 +50,7 @@ pub fn parse_model(file: SourceId, src: &str) -> Result<ModelFile, Diagnostic> {
         ));
     }
     ast::check_nesting(file, src)?;
-    let mut pairs =
-        Grammar::parse(Rule::model_file, src).map_err(|e| from_pest(file, src, e, true))?;
+    let mut pairs = parse_rule(Rule::model_file, src).map_err(|e| from_pest(file, src, e, true))?;
     Ok(ast::build_model(
         file,
         pairs.next().expect("one model file"),
@@ -53,10 +59,9 @@ pub fn parse_model(file: SourceId, src: &str) -> Result<ModelFile, Diagnostic> {
 
 /// Parses a lone expression (the `routh simplify` syntax).
 pub fn parse_expr_ast(file: SourceId, src: &str) -> Result<Expr, Diagnostic> {
-    detailed_errors();
     ast::check_nesting(file, src)?;
     let mut pairs =
-        Grammar::parse(Rule::expr_input, src).map_err(|e| from_pest(file, src, e, false))?;
+        parse_rule(Rule::expr_input, src).map_err(|e| from_pest(file, src, e, false))?;
     Ok(ast::build_expr(file, pairs.next().expect("one expression")))
 }
 
