@@ -7,8 +7,8 @@
 
 use std::time::{Duration, Instant};
 
-use routh::cas::{Cas, Matrix, Symbol};
-use routh::syntax::parse_expr;
+use routh_engine::cas::{Cas, Matrix, Symbol};
+use routh_engine::syntax::parse_expr;
 
 /// Kinetic energy of a planar three-link chain with relative joint angles
 /// q1, q2, q3, link lengths l1..l3, masses m1..m3 at the link midpoints and

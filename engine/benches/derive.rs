@@ -9,8 +9,8 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use routh::mechanics::{reduce, report};
-use routh::model::{load, BUNDLED as MODELS};
+use routh_engine::mechanics::{reduce, report};
+use routh_engine::model::{load, BUNDLED as MODELS};
 
 fn best(runs: usize, mut f: impl FnMut()) -> Duration {
     let mut b = Duration::MAX;

@@ -14,8 +14,8 @@
 //!   files.
 //!
 //! ```
-//! use routh::cas::Cas;
-//! use routh::syntax::parse_expr;
+//! use routh_engine::cas::Cas;
+//! use routh_engine::syntax::parse_expr;
 //!
 //! let mut cas = Cas::new();
 //! let e = parse_expr(&mut cas, "(a*b + a*c)/(a*(b + c)) + sin(2*x) - 2*sin(x)*cos(x)").unwrap();
@@ -26,7 +26,13 @@
 #![warn(missing_docs, rust_2018_idioms, unused_qualifications)]
 
 pub mod cas;
+pub mod codegen;
 pub mod diag;
 pub mod mechanics;
 pub mod model;
+pub mod reduced;
 pub mod syntax;
+
+/// nalgebra, whose fixed-size types generated code uses.
+pub use nalgebra;
+pub use reduced::{Connection, Info, Matrix, Reduced, Vector};

@@ -25,7 +25,7 @@ pub enum EvalError {
     NonFinite(f64),
 }
 
-fn apply(f: Func, a: f64) -> f64 {
+pub(crate) fn apply(f: Func, a: f64) -> f64 {
     match f {
         Func::Sin => a.sin(),
         Func::Cos => a.cos(),

@@ -45,11 +45,11 @@ use normal::Gen;
 /// it:
 ///
 /// ```
-/// use routh::cas::Cas;
+/// use routh_engine::cas::Cas;
 /// let mut cas = Cas::new();
 /// let x = cas.sym("x");
-/// let s = cas.func(routh::cas::Func::Sin, x);
-/// let c = cas.func(routh::cas::Func::Cos, x);
+/// let s = cas.func(routh_engine::cas::Func::Sin, x);
+/// let c = cas.func(routh_engine::cas::Func::Cos, x);
 /// let s2 = cas.powi(s, 2);
 /// let c2 = cas.powi(c, 2);
 /// let sum = cas.add(&[s2, c2]);

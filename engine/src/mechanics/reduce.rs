@@ -104,6 +104,10 @@ pub struct Equations {
     pub rhs: Vec<ExprId>,
     /// The body velocity `ξ` in the same terms.
     pub xi: Vec<ExprId>,
+    /// The right-hand side again, with the body velocity left as the
+    /// symbols `xi_<coord>` ([`Reduction::xi`]), each standing for its
+    /// entry of [`Equations::xi`].
+    pub staged: Vec<ExprId>,
 }
 
 /// Everything derived from one model.
@@ -504,6 +508,7 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
             inputs: Vec::new(),
             rhs: Vec::new(),
             xi: Vec::new(),
+            staged: Vec::new(),
         },
     };
     let m_dim = r.len();
@@ -1295,6 +1300,7 @@ fn equations(
     };
     // Substitute ξ into ṗ.
     let xi_map: Vec<(ExprId, ExprId)> = xs.iter().copied().zip(xi_expr.iter().copied()).collect();
+    let pdot_xi = pdot.clone();
     let pdot: Vec<ExprId> = pdot.iter().map(|&e| cx.cas.subst(e, &xi_map)).collect();
     red.xi_body = xi_expr.clone();
     red.momentum_rhs = pdot.clone();
@@ -1324,14 +1330,31 @@ fn equations(
     for (_, s, _) in &second {
         state.push(s.clone());
     }
+    // The same rows with ξ kept as its symbols, for code that computes ξ
+    // once and the rates from it.
+    let gdot_xi = cx.group.reconstruct(&mut cx.cas, &xs);
+    let gvel_xi: Vec<(ExprId, ExprId)> = gvel_map
+        .iter()
+        .zip(&gdot_xi)
+        .map(|(&(v, _), &g)| (v, g))
+        .collect();
+    let rates: Vec<ExprId> = second
+        .iter()
+        .map(|(_, _, v)| v.expect("every shape rate is known"))
+        .collect();
+    let mut staged: Vec<ExprId> = gdot_xi;
+    staged.extend(pdot_xi);
+    staged.extend(shape_rhs.iter().copied());
+    staged.extend(rates.iter().copied());
+    for e in staged.iter_mut() {
+        let s = cx.cas.subst(*e, &rdot_value);
+        let s = cx.cas.subst(s, &gvel_xi);
+        *e = cx.cas.subst(s, &rdot_value);
+    }
     let mut rhs: Vec<ExprId> = gdot;
     rhs.extend(pdot);
     rhs.extend(shape_rhs);
-    rhs.extend(
-        second
-            .iter()
-            .map(|(_, _, v)| v.expect("every shape rate is known")),
-    );
+    rhs.extend(rates);
     let mut xi_out = xi_expr;
     let mut out = Vec::with_capacity(rhs.len());
     for e in rhs {
@@ -1351,5 +1374,6 @@ fn equations(
         inputs,
         rhs: out,
         xi: xi_out,
+        staged,
     })
 }

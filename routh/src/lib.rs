@@ -1,0 +1,34 @@
+//! routh: a compiler for geometric mechanics.
+//!
+//! This crate is what users depend on: the engine ([`routh_engine`], whose
+//! modules it re-exports) and the `#[derive(Reduced)]` macro, which
+//! implements the [`Reduced`] trait for a parameter struct from a model
+//! file at compile time.
+//!
+//! ```
+//! # #![allow(non_snake_case)]
+//! use routh::Reduced;
+//! use routh::nalgebra::SVector;
+//!
+//! /// Parameters of the Chaplygin beanie; the fields are the model's parameters.
+//! #[derive(Reduced)]
+//! #[model = "../models/chaplygin_beanie.model"]
+//! #[reduced(default)]
+//! pub struct ChaplyginBeanie { pub m: f64, pub l: f64, pub J_B: f64, pub J_J: f64 }
+//!
+//! let beanie = ChaplyginBeanie::default();
+//! // State (x, y, theta, p_1, p_2, phi): one momentum per direction of
+//! // the constrained fiber; input u_phi.
+//! let x = SVector::<f64, 6>::from([0.0, 0.0, 0.0, 0.1, 0.0, 0.0]);
+//! let u = SVector::<f64, 1>::from([1.0]);
+//! let dx = beanie.rhs(0.0, &x, &u);
+//! assert_eq!(ChaplyginBeanie::STATE, ["x", "y", "theta", "p_1", "p_2", "phi"]);
+//! assert_eq!(dx[5], 1.0); // phi' = u_phi
+//! ```
+//!
+//! The model path is relative to the crate's directory.
+
+pub use routh_engine::*;
+/// Implements [`Reduced`] for a parameter struct from a model file; see
+/// the crate documentation.
+pub use routh_macros::Reduced;
