@@ -28,11 +28,13 @@
 pub mod cas;
 pub mod codegen;
 pub mod diag;
+pub mod interpret;
 pub mod mechanics;
 pub mod model;
 pub mod reduced;
 pub mod syntax;
 
+pub use interpret::Interpreted;
 /// nalgebra, whose fixed-size types generated code uses.
 pub use nalgebra;
 pub use reduced::{Connection, Info, Matrix, Reduced, Vector};

@@ -360,3 +360,39 @@ macro_rules! differential {
 fn generated_code_matches_the_symbolic_reduction() {
     generated::for_each_model!(differential);
 }
+
+macro_rules! interpreted {
+    ($ty:ty, $name:literal) => {{
+        let path =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(concat!("../models/", $name, ".model"));
+        let base = routh::Interpreted::load(&path).expect("bundled models interpret");
+        let names = <$ty>::PARAMETERS;
+        let make = move |p: &[f64]| {
+            let mut m = base.clone();
+            for (n, &v) in names.iter().zip(p) {
+                m.set_parameter(n, v).expect("a parameter of the model");
+            }
+            m
+        };
+        run::<routh::Interpreted>($name, &make, &<$ty>::DEFAULTS);
+    }};
+}
+
+/// The interpreted tape implements the same trait, with the same results.
+#[test]
+fn interpreted_models_match_the_symbolic_reduction() {
+    generated::for_each_model!(interpreted);
+}
+
+#[test]
+fn interpreted_parameters_are_checked_by_name() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/beanie.model");
+    let mut m = routh::Interpreted::load(&path).expect("loads");
+    let e = m.set_parameter("mass", 2.0).expect_err("no such parameter");
+    assert_eq!(
+        e.to_string(),
+        "model `beanie` has no parameter `mass` (its parameters: m, l, J_B, J_J)"
+    );
+    m.set_parameter("m", 2.0).expect("a parameter");
+    assert_eq!(m.parameters()[0], 2.0);
+}

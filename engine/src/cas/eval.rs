@@ -164,15 +164,26 @@ impl Cas {
 
 /// One instruction of a [`Tape`]; operands are register numbers.
 #[derive(Clone, Debug, PartialEq)]
-enum Op {
+pub(crate) enum Op {
     Const(f64),
     Input(u32),
+    /// `Σ regs[args[start..start + len]]`.
     Add(u32, u32),
+    /// `Π regs[args[start..start + len]]`.
     Mul(u32, u32),
     Powi(u32, i32),
     Sqrt(u32),
     Powf(u32, u32),
     Func(Func, u32),
+    Add2(u32, u32),
+    Sub(u32, u32),
+    Mul2(u32, u32),
+    Div(u32, u32),
+    Neg(u32),
+    /// `regs[s], regs[c] = sin, cos of regs[a]` (`(a, s, c)`; the other
+    /// register's own instruction is a `Nop`).
+    SinCos(u32, u32, u32),
+    Nop,
 }
 
 /// A compiled, allocation-free evaluator for a set of expressions.
@@ -185,6 +196,17 @@ pub struct Tape {
 }
 
 impl Tape {
+    /// A tape from instructions in register order (for code generation's
+    /// straight-line programs).
+    pub(crate) fn from_ops(ops: Vec<Op>, outputs: Vec<u32>, n_inputs: usize) -> Tape {
+        Tape {
+            ops,
+            args: Vec::new(),
+            outputs,
+            n_inputs,
+        }
+    }
+
     /// The number of instructions (shared nodes count once).
     pub fn len(&self) -> usize {
         self.ops.len()
@@ -240,6 +262,18 @@ impl Tape {
                 Op::Sqrt(b) => regs[b as usize].sqrt(),
                 Op::Powf(b, p) => regs[b as usize].powf(regs[p as usize]),
                 Op::Func(f, a) => apply(f, regs[a as usize]),
+                Op::Add2(a, b) => regs[a as usize] + regs[b as usize],
+                Op::Sub(a, b) => regs[a as usize] - regs[b as usize],
+                Op::Mul2(a, b) => regs[a as usize] * regs[b as usize],
+                Op::Div(a, b) => regs[a as usize] / regs[b as usize],
+                Op::Neg(a) => -regs[a as usize],
+                Op::SinCos(a, s, c) => {
+                    let (sn, cs) = regs[a as usize].sin_cos();
+                    regs[s as usize] = sn;
+                    regs[c as usize] = cs;
+                    continue;
+                }
+                Op::Nop => continue,
             };
             regs[i] = v;
         }

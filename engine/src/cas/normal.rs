@@ -1258,6 +1258,64 @@ impl Cas {
         Some(out)
     }
 
+    /// The other reduction of a trigonometric polynomial: `cos² a = 1 −
+    /// sin² a` (each cosine to the first power at most). Not canonical;
+    /// code generation evaluates whichever form is cheaper. `None` outside
+    /// the class of [`Cas::simplify`]'s free-ring path or when no cosine is
+    /// squared.
+    pub fn cosine_reduced_form(&mut self, e: ExprId) -> Option<ExprId> {
+        let mut p = self.free_poly(e)?;
+        let mut cosines: Vec<Var> = Vec::new();
+        for v in p.vars() {
+            match self.gens[v as usize].kind {
+                GenKind::Cos => cosines.push(v),
+                GenKind::Sin { .. } | GenKind::Atom => {}
+                _ => return None,
+            }
+            if p.degree(v) as u64 > MAX_TRIG_DEGREE / 2 {
+                return None;
+            }
+        }
+        let bud = self.budget.clone();
+        let mut changed = false;
+        for c in cosines {
+            let d = p.degree(c);
+            if d < 2 {
+                continue;
+            }
+            let angle = match self.arena.node(self.gens[c as usize].expr) {
+                Node::Func(Func::Cos, a) => *a,
+                _ => return None,
+            };
+            let (_, s) = self.cos_sin(angle);
+            // p = Σ p_k c^k  →  Σ p_k c^(k mod 2) (1 − s²)^(k div 2)
+            let one_minus_s2 = Poly::one().sub(&Poly::monomial(Mono::var(s, 2), Q::one()));
+            let mut by_power: Vec<Vec<(Mono, Q)>> = vec![Vec::new(); d as usize + 1];
+            for (m, q) in p.terms() {
+                let (k, rest) = m.split(c);
+                by_power[k as usize].push((rest, q.clone()));
+            }
+            let mut out = Poly::zero();
+            let mut power = Poly::one();
+            for (k, terms) in by_power.into_iter().enumerate() {
+                if k >= 2 && k % 2 == 0 {
+                    power = power.mul(&one_minus_s2, &bud).ok()?;
+                }
+                if terms.is_empty() {
+                    continue;
+                }
+                let mut part = Poly::from_terms(terms).mul(&power, &bud).ok()?;
+                if k % 2 == 1 {
+                    part = part.mul(&Poly::var(c), &bud).ok()?;
+                }
+                out = out.add(&part);
+            }
+            p = out;
+            changed = true;
+        }
+        changed.then(|| self.poly_to_expr(&p))
+    }
+
     pub(crate) fn free_poly(&mut self, e: ExprId) -> Option<Poly> {
         let mut memo = rustc_hash::FxHashMap::default();
         self.free_poly_rec(e, &mut memo)

@@ -74,6 +74,16 @@ pub struct Generated {
     pub tokens: TokenStream,
     /// The operation count of each generated function.
     pub ops: Vec<(String, OpCount)>,
+    /// The program of each function, keyed `rhs`, `jacobian`,
+    /// `body_velocity`, `velocities`, `state_from`, `locked_inertia`,
+    /// `mechanical_connection`, `stokes_connection`,
+    /// `nonholonomic_connection`, `curvature KIND I J`, `energy`,
+    /// `spatial_momentum`, `constraint_residuals`, `outputs` (those the model
+    /// has). Inputs: `(t, state, inputs, parameters)`, `(q, v, parameters)`
+    /// or `(shape, parameters)`, in order.
+    pub programs: Vec<(String, Program)>,
+    /// The `(row, column)` of each output of the Jacobian's program.
+    pub jacobian_entries: Vec<(usize, usize)>,
 }
 
 /// The struct name `routh codegen` uses for a model: its name in
@@ -155,6 +165,7 @@ struct Gen<'a> {
     params: Vec<(Symbol, Source)>,
     temp: String,
     ops: Vec<(String, OpCount)>,
+    programs: Vec<(String, Program)>,
 }
 
 impl Gen<'_> {
@@ -206,6 +217,7 @@ impl Gen<'_> {
     fn body(
         &mut self,
         function: &'static str,
+        key: String,
         args: Args,
         intermediates: &[(Symbol, ExprId)],
         outputs: &[ExprId],
@@ -213,6 +225,8 @@ impl Gen<'_> {
         let sources = self.sources(args)?;
         let syms: Vec<Symbol> = sources.iter().map(|(s, _)| s.clone()).collect();
         let mut p = Program::new(&syms);
+        let params: Vec<Symbol> = self.params.iter().map(|(s, _)| s.clone()).collect();
+        p.set_invariant(&params);
         let err = |source| CodegenError::Lower { function, source };
         let mut inter = Vec::with_capacity(intermediates.len());
         for (s, e) in intermediates {
@@ -229,13 +243,83 @@ impl Gen<'_> {
             let v = p.positive(v);
             p.bind(s.clone(), v);
         }
-        let mut outs = Vec::with_capacity(outputs.len());
+        // Each output in its canonical form (sines to the first power) or
+        // with cosines to the first power, whichever makes the whole
+        // program cheaper: greedily first, then (for a handful of choices)
+        // revisited with every other output in place.
+        let mut candidates: Vec<Vec<ExprId>> = Vec::with_capacity(outputs.len());
         for &e in outputs {
-            let e = split_fractions(&mut self.cas, e);
-            let e = take_out_content(&mut self.cas, e);
-            let v = p.lower(&self.cas, e).map_err(err)?;
-            outs.push(p.positive(v));
+            let mut cs = vec![e];
+            if let Some(alt) = self.cas.cosine_reduced_form(e) {
+                cs.push(alt);
+            }
+            let cs = cs
+                .into_iter()
+                .map(|c| {
+                    let c = split_fractions(&mut self.cas, c);
+                    take_out_content(&mut self.cas, c)
+                })
+                .collect();
+            candidates.push(cs);
         }
+        let base = p;
+        let mut choice = vec![0usize; outputs.len()];
+        let mut greedy = base.clone();
+        for (i, cs) in candidates.iter().enumerate() {
+            let mut best: Option<(usize, Program)> = None;
+            for (k, &c) in cs.iter().enumerate() {
+                let mut trial = greedy.clone();
+                trial.lower(&self.cas, c).map_err(err)?;
+                let cost = trial.len() - greedy.len();
+                if best.as_ref().is_none_or(|b| cost < b.0) {
+                    best = Some((cost, trial));
+                    choice[i] = k;
+                }
+            }
+            greedy = best.expect("one candidate at least").1;
+        }
+        let build =
+            |cas: &Cas, choice: &[usize]| -> Result<(Program, Vec<program::V>), LowerError> {
+                let mut p = base.clone();
+                let mut outs = Vec::with_capacity(choice.len());
+                for (cs, &k) in candidates.iter().zip(choice) {
+                    let v = p.lower(cas, cs[k])?;
+                    outs.push(p.positive(v));
+                }
+                Ok((p, outs))
+            };
+        let total = |cas: &Cas, choice: &[usize]| -> Result<usize, LowerError> {
+            let (p, outs) = build(cas, choice)?;
+            Ok(p.finish(&outs).count().total())
+        };
+        let open: Vec<usize> = (0..outputs.len())
+            .filter(|&i| candidates[i].len() > 1)
+            .collect();
+        if !open.is_empty() && open.len() <= 12 {
+            let mut cost = total(&self.cas, &choice).map_err(err)?;
+            for _round in 0..2 {
+                let mut improved = false;
+                for &i in &open {
+                    for k in 0..candidates[i].len() {
+                        if k == choice[i] {
+                            continue;
+                        }
+                        let mut c2 = choice.clone();
+                        c2[i] = k;
+                        let t = total(&self.cas, &c2).map_err(err)?;
+                        if t < cost {
+                            cost = t;
+                            choice = c2;
+                            improved = true;
+                        }
+                    }
+                }
+                if !improved {
+                    break;
+                }
+            }
+        }
+        let (p, outs) = build(&self.cas, &choice).map_err(err)?;
         let p = p.finish(&outs);
         let count = p.count();
         match self.ops.iter_mut().find(|(n, _)| n == function) {
@@ -249,7 +333,9 @@ impl Gen<'_> {
             None => self.ops.push((function.to_string(), count)),
         }
         let srcs: Vec<Source> = sources.into_iter().map(|(_, s)| s).collect();
-        Ok(emit::body(&p, &srcs, &self.temp))
+        let body = emit::body(&p, &srcs, &self.temp);
+        self.programs.push((key, p));
+        Ok(body)
     }
 
     fn vector(&self, n: usize, outs: &[TokenStream]) -> TokenStream {
@@ -341,6 +427,7 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
         params,
         temp,
         ops: Vec::new(),
+        programs: Vec::new(),
     };
     let eq = &red.equations;
     let ns = eq.state.len();
@@ -355,7 +442,7 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
 
     // rhs
     let rows = g.rows().to_vec();
-    let b = g.body("rhs", Args::Tx, &xi, &rows)?;
+    let b = g.body("rhs", "rhs".to_string(), Args::Tx, &xi, &rows)?;
     let (stmts, ret) = (&b.stmts, g.vector(ns, &b.outputs));
     let rhs = quote! {
         #[doc = concat!("The reduced equations of motion of `", #name, "`: the time derivative of the state.")]
@@ -393,7 +480,7 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
         }
     }
     let exprs: Vec<ExprId> = entries.iter().map(|e| e.2).collect();
-    let b = g.body("jacobian", Args::Tx, &xi, &exprs)?;
+    let b = g.body("jacobian", "jacobian".to_string(), Args::Tx, &xi, &exprs)?;
     let sets = entries
         .iter()
         .zip(&b.outputs)
@@ -412,7 +499,13 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
 
     // Body velocity.
     let xis: Vec<ExprId> = eq.xi.clone();
-    let b = g.body("body_velocity", Args::Tx, &[], &xis)?;
+    let b = g.body(
+        "body_velocity",
+        "body_velocity".to_string(),
+        Args::Tx,
+        &[],
+        &xis,
+    )?;
     let (stmts, ret) = (&b.stmts, g.vector(n, &b.outputs));
     let body_velocity = quote! {
         #[doc = concat!("The body velocity ξ of `", #name, "`.")]
@@ -442,7 +535,13 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
         }
     };
     let vrows = g.velocity_rows();
-    let b = g.body("velocities", Args::Tx, &xi, &vrows)?;
+    let b = g.body(
+        "velocities",
+        "velocities".to_string(),
+        Args::Tx,
+        &xi,
+        &vrows,
+    )?;
     let (stmts, ret) = (&b.stmts, g.vector(nq, &b.outputs));
     let velocities = quote! {
         #[doc = concat!("The configuration velocities of a state of `", #name, "`.")]
@@ -469,7 +568,13 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
             state_exprs.push(g.cas.symbol(s.clone()));
         }
     }
-    let b = g.body("state_from", Args::Qv, &body_xi, &state_exprs)?;
+    let b = g.body(
+        "state_from",
+        "state_from".to_string(),
+        Args::Qv,
+        &body_xi,
+        &state_exprs,
+    )?;
     let (stmts, ret) = (&b.stmts, g.vector(ns, &b.outputs));
     let state_from = quote! {
         #[doc = concat!("The reduced state of `", #name, "` at coordinates q moving with velocities v.")]
@@ -504,7 +609,7 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
             .flat_map(|i| (0..cols).map(move |j| (i, j)))
             .map(|(i, j)| mat.get(i, j))
             .collect();
-        let b = g.body(f, Args::R, &[], &es)?;
+        let b = g.body(f, f.to_string(), Args::R, &[], &es)?;
         let (stmts, ret) = (&b.stmts, g.matrix(rows, cols, &b.outputs));
         Ok(quote! {
             #[doc = #doc]
@@ -556,7 +661,13 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
             Some(#k::nalgebra::SVector::<f64, #n>::zeros())
         }));
         for ((i, j), v) in curv {
-            let b = g.body("curvature", Args::R, &[], v)?;
+            let b = g.body(
+                "curvature",
+                format!("curvature {kind} {i} {j}"),
+                Args::R,
+                &[],
+                v,
+            )?;
             let (stmts, ret) = (&b.stmts, g.vector(n, &b.outputs));
             arms.push(quote!((#variant, #i, #j) => {
                 #stmts
@@ -592,7 +703,7 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
             terms.push(nl);
             let e = cas.add(&terms);
             let e = cas.simplify(e).unwrap_or(e);
-            let b = g.body("energy", Args::Qv, &[], &[e])?;
+            let b = g.body("energy", "energy".to_string(), Args::Qv, &[], &[e])?;
             let (stmts, ret) = (&b.stmts, &b.outputs[0]);
             quote! {
                 #[doc = concat!("The energy of `", #name, "`: Σ v ∂L/∂v − L.")]
@@ -612,7 +723,13 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
     };
     let momentum = match &red.spatial_momentum {
         Some(j) => {
-            let b = g.body("spatial_momentum", Args::Qv, &[], j)?;
+            let b = g.body(
+                "spatial_momentum",
+                "spatial_momentum".to_string(),
+                Args::Qv,
+                &[],
+                j,
+            )?;
             let (stmts, ret) = (&b.stmts, g.vector(n, &b.outputs));
             quote! {
                 #[doc = concat!("The spatial momentum J of `", #name, "`.")]
@@ -631,7 +748,13 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
         },
     };
     let cons: Vec<ExprId> = model.constraints.iter().map(|c| c.expr).collect();
-    let b = g.body("constraint_residuals", Args::Qv, &[], &cons)?;
+    let b = g.body(
+        "constraint_residuals",
+        "constraint_residuals".to_string(),
+        Args::Qv,
+        &[],
+        &cons,
+    )?;
     let (stmts, ret) = (&b.stmts, g.vector(nk, &b.outputs));
     let residuals = quote! {
         #[doc = concat!("The constraint residuals ⟨ω_k, v⟩ of `", #name, "`.")]
@@ -646,7 +769,13 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
         out_inter.push((Symbol::new(c, 1), row));
     }
     let outs: Vec<ExprId> = model.outputs.iter().map(|o| o.expr).collect();
-    let b = g.body("outputs", Args::Tx, &out_inter, &outs)?;
+    let b = g.body(
+        "outputs",
+        "outputs".to_string(),
+        Args::Tx,
+        &out_inter,
+        &outs,
+    )?;
     let (stmts, ret) = (&b.stmts, g.vector(no, &b.outputs));
     let outputs = quote! {
         #[doc = concat!("The named outputs of `", #name, "`.")]
@@ -817,7 +946,12 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
             #outputs
         }
     };
-    Ok(Generated { tokens, ops: g.ops })
+    Ok(Generated {
+        tokens,
+        ops: g.ops,
+        programs: g.programs,
+        jacobian_entries: entries.iter().map(|&(r, c, _)| (r, c)).collect(),
+    })
 }
 
 /// The momenta of the state in coordinates and velocities, with the body

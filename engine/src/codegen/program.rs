@@ -18,7 +18,7 @@ use rustc_hash::FxHashMap as HashMap;
 
 use crate::cas::expr::{Func, Node};
 use crate::cas::num::{self, Q};
-use crate::cas::{Cas, ExprId, Symbol};
+use crate::cas::{Cas, ExprId, Symbol, Tape};
 
 /// A value of a program.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -110,6 +110,10 @@ pub struct Program {
     /// Sums (by [`sum_key`]) to compute in a given orientation: whether
     /// their first term is positive.
     orientation: HashMap<SumKey, bool>,
+    /// Symbols constant between calls (see [`Program::set_invariant`]).
+    invariant: rustc_hash::FxHashSet<Symbol>,
+    /// Their values.
+    invariant_values: rustc_hash::FxHashSet<V>,
     /// The outputs, in order.
     pub outputs: Vec<V>,
 }
@@ -285,11 +289,40 @@ impl Program {
                 let m = self.mul(a, y);
                 self.neg(m)
             }
+            // A constant joins a parameter: `C_c * (2 * x)` is
+            // `(2 * C_c) * x`, one value with the other uses of `2 * C_c`.
+            (_, Op::Mul(x, y))
+                if self.invariant_values.contains(&a) && self.const_factor(x, y).is_some() =>
+            {
+                let (k, y) = self.const_factor(x, y).expect("checked");
+                let ka = self.mul(k, a);
+                self.mul(ka, y)
+            }
+            (Op::Mul(x, y), _)
+                if self.invariant_values.contains(&b) && self.const_factor(x, y).is_some() =>
+            {
+                let (k, y) = self.const_factor(x, y).expect("checked");
+                let kb = self.mul(k, b);
+                self.mul(kb, y)
+            }
             _ => {
                 let (a, b) = if a <= b { (a, b) } else { (b, a) };
                 self.op(Op::Mul(a, b))
             }
         }
+    }
+
+    /// `(constant, other)` of a product of two values one of which is a
+    /// constant.
+    /// The other value is neither constant nor a parameter (so that the
+    /// rewrite it enables terminates).
+    fn const_factor(&self, x: V, y: V) -> Option<(V, V)> {
+        let (k, other) = match (self.constant(x), self.constant(y)) {
+            (Some(_), None) => (x, y),
+            (None, Some(_)) => (y, x),
+            _ => return None,
+        };
+        (!self.invariant_values.contains(&other)).then_some((k, other))
     }
 
     /// `a / b`, with ones and signs folded.
@@ -520,7 +553,43 @@ impl Program {
 
     /// `coeff * Π atoms`: numerator factors multiplied, the denominator's
     /// divided once.
+    fn is_invariant(&self, cas: &Cas, atom: Atom) -> bool {
+        match atom {
+            Atom::Pos(b) => match cas.arena().node(b) {
+                Node::Sym(s) => self.invariant.contains(s),
+                _ => false,
+            },
+            _ => false,
+        }
+    }
+
+    /// Declares symbols whose values do not change between calls (the
+    /// parameters): in a product, the numeric coefficient is multiplied
+    /// with them first, so that `2·C_c` is one value for every term that
+    /// has it.
+    pub fn set_invariant(&mut self, symbols: &[Symbol]) {
+        self.invariant = symbols.iter().cloned().collect();
+        self.invariant_values = symbols
+            .iter()
+            .filter_map(|s| self.symbols.get(s).copied())
+            .collect();
+    }
+
     fn term_value(&mut self, cas: &Cas, t: &Term) -> Result<V, LowerError> {
+        let mag = t.coeff.abs();
+        // Coefficient and parameters first.
+        let mut pre_factors: Vec<V> = Vec::new();
+        if mag != 1.0 {
+            pre_factors.push(self.c(mag));
+        }
+        for &(atom, k) in &t.atoms {
+            if !self.is_invariant(cas, atom) {
+                continue;
+            }
+            let b = self.atom_base(cas, atom)?;
+            pre_factors.push(self.powi(b, k));
+        }
+        let pre = self.product(pre_factors);
         let mut num: Option<V> = None;
         let mut den: Option<V> = None;
         for &(atom, k) in t.atoms.iter().filter(|(a, _)| matches!(a, Atom::Inv(_))) {
@@ -544,7 +613,10 @@ impl Program {
             num = Some(self.div(b, den.take().expect("a denominator")));
         }
         for (j, &(atom, k)) in t.atoms.iter().enumerate() {
-            if matches!(atom, Atom::Inv(_)) || sum_first == Some(Some(j)) {
+            if matches!(atom, Atom::Inv(_))
+                || sum_first == Some(Some(j))
+                || self.is_invariant(cas, atom)
+            {
                 continue;
             }
             let b = self.atom_base(cas, atom)?;
@@ -554,14 +626,11 @@ impl Program {
                 Some(acc) => self.mul(acc, p),
             });
         }
-        let mag = t.coeff.abs();
-        let mut v = match num {
-            None => self.c(mag),
-            Some(n) if mag == 1.0 => n,
-            Some(n) => {
-                let c = self.c(mag);
-                self.mul(c, n)
-            }
+        let mut v = match (pre, num) {
+            (None, None) => self.c(mag),
+            (Some(p), None) => p,
+            (None, Some(n)) => n,
+            (Some(p), Some(n)) => self.mul(p, n),
         };
         if let Some(d) = den {
             v = self.div(v, d);
@@ -572,6 +641,32 @@ impl Program {
         Ok(v)
     }
 
+    /// The product of `factors`, starting from a pair whose product is
+    /// already computed, if there is one.
+    fn product(&mut self, mut factors: Vec<V>) -> Option<V> {
+        if factors.len() > 2 {
+            'pairs: for i in 0..factors.len() {
+                for j in i + 1..factors.len() {
+                    let (a, b) = (factors[i].min(factors[j]), factors[i].max(factors[j]));
+                    if self.index.contains_key(&Op::Mul(a, b)) {
+                        let ab = self.mul(a, b);
+                        factors.remove(j);
+                        factors[i] = ab;
+                        break 'pairs;
+                    }
+                }
+            }
+        }
+        let mut acc: Option<V> = None;
+        for f in factors {
+            acc = Some(match acc {
+                None => f,
+                Some(a) => self.mul(a, f),
+            });
+        }
+        acc
+    }
+
     /// A sum by the greedy Horner scheme.
     fn horner(&mut self, cas: &Cas, mut terms: Vec<Term>) -> Result<V, LowerError> {
         if terms.is_empty() {
@@ -579,6 +674,17 @@ impl Program {
         }
         if terms.len() == 1 {
             return self.term_value(cas, &terms[0]);
+        }
+        // A coefficient common to every term is taken out: `2a − 2b` is
+        // `2 (a − b)`, and `a − b` is then shared with its other uses.
+        let mag = terms[0].coeff.abs();
+        if mag != 1.0 && mag != 0.0 && terms.iter().all(|t| t.coeff.abs() == mag) {
+            for t in &mut terms {
+                t.coeff /= mag;
+            }
+            let inner = self.horner(cas, terms)?;
+            let c = self.c(mag);
+            return Ok(self.mul(c, inner));
         }
         // The atom in most terms (the smallest such, for determinism).
         let mut counts: Vec<(Atom, usize)> = Vec::new();
@@ -789,6 +895,44 @@ impl Program {
     /// The operations, in order (children before parents).
     pub fn ops(&self) -> &[Op] {
         &self.ops
+    }
+
+    /// The program as the engine's numeric [`Tape`] over `n_inputs`
+    /// inputs (an interpreter of the same straight-line code).
+    pub fn to_tape(&self, n_inputs: usize) -> Tape {
+        use crate::cas::eval::Op as T;
+        let r = |v: V| v.0;
+        let mut ops = Vec::with_capacity(self.ops.len());
+        for (i, op) in self.ops.iter().enumerate() {
+            ops.push(match *op {
+                Op::Const(b) => T::Const(f64::from_bits(b)),
+                Op::Load(k) => T::Input(k),
+                Op::Add(a, b) => T::Add2(r(a), r(b)),
+                Op::Sub(a, b) => T::Sub(r(a), r(b)),
+                Op::Mul(a, b) => T::Mul2(r(a), r(b)),
+                Op::Div(a, b) => T::Div(r(a), r(b)),
+                Op::Neg(a) => T::Neg(r(a)),
+                Op::Sin(a) | Op::Cos(a) => {
+                    let s = self.index.get(&Op::Sin(a)).copied();
+                    let c = self.index.get(&Op::Cos(a)).copied();
+                    match (s, c) {
+                        (Some(s), Some(c)) if s.index() == i || c.index() == i => {
+                            if s.index().min(c.index()) == i {
+                                T::SinCos(r(a), r(s), r(c))
+                            } else {
+                                T::Nop
+                            }
+                        }
+                        _ if matches!(op, Op::Sin(_)) => T::Func(Func::Sin, r(a)),
+                        _ => T::Func(Func::Cos, r(a)),
+                    }
+                }
+                Op::Sqrt(a) => T::Sqrt(r(a)),
+                Op::Func(f, a) => T::Func(f, r(a)),
+                Op::Powf(a, b) => T::Powf(r(a), r(b)),
+            });
+        }
+        Tape::from_ops(ops, self.outputs.iter().map(|&v| r(v)).collect(), n_inputs)
     }
 
     /// Evaluates the program at `inputs` (for tests of the lowering).
