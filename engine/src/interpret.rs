@@ -50,6 +50,16 @@ struct Function {
 pub struct Scratch {
     inputs: Vec<f64>,
     regs: Vec<f64>,
+    /// The [`Interpreted::stamp`] the right-hand side's registers were
+    /// prepared for (constants and parameters in place).
+    prepared: Option<u64>,
+}
+
+/// Stamps of parameter sets: a new one at every change.
+static STAMPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+fn stamp() -> u64 {
+    STAMPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 /// A reduced model interpreted from its model file.
@@ -60,7 +70,11 @@ pub struct Interpreted {
     group_dim: usize,
     shape_dim: usize,
     functions: BTreeMap<String, Function>,
+    /// The right-hand side, kept apart for the fast path.
+    rhs: Function,
     jacobian_entries: Vec<(usize, usize)>,
+    /// Identifies the current parameter values (see [`Scratch`]).
+    stamp: u64,
 }
 
 impl Interpreted {
@@ -121,13 +135,19 @@ impl Interpreted {
             outputs: model.outputs.iter().map(|o| o.name.clone()).collect(),
             constraints: model.constraints.len(),
         };
+        let rhs = functions
+            .get("rhs")
+            .cloned()
+            .expect("every model has a right-hand side");
         Ok(Interpreted {
             params: model.params.iter().map(|p| p.default).collect(),
             info,
             group_dim: red.group.dim(),
             shape_dim: m,
             functions,
+            rhs,
             jacobian_entries: g.jacobian_entries,
+            stamp: stamp(),
         })
     }
 
@@ -136,6 +156,7 @@ impl Interpreted {
         match self.info.parameters.iter().position(|(n, _)| n == name) {
             Some(i) => {
                 self.params[i] = value;
+                self.stamp = stamp();
                 Ok(())
             }
             None => Err(InterpretError::UnknownParameter {
@@ -168,11 +189,9 @@ impl Interpreted {
         }
         debug_assert_eq!(s.inputs.len(), f.args, "arguments of `{key}`");
         s.inputs.extend_from_slice(&self.params);
-        if s.regs.len() < f.tape.len() {
-            s.regs.resize(f.tape.len(), 0.0);
-        }
-        f.tape
-            .eval_into(&s.inputs, &mut s.regs[..f.tape.len()], out);
+        s.regs.resize(f.tape.register_count(), 0.0);
+        s.prepared = None;
+        f.tape.eval_into(&s.inputs, &mut s.regs, out);
         true
     }
 
@@ -184,8 +203,26 @@ impl Interpreted {
 
     /// The right-hand side into `out`, without allocating (once `scratch`
     /// has grown).
+    ///
+    /// # Panics
+    ///
+    /// If `x`, `u` or `out` have the wrong length.
     pub fn rhs_into(&self, t: f64, x: &[f64], u: &[f64], scratch: &mut Scratch, out: &mut [f64]) {
-        self.call_into("rhs", &[&[t], x, u], scratch, out);
+        let f = &self.rhs;
+        let (ns, nu) = (self.info.state.len(), self.info.inputs.len());
+        assert_eq!(x.len(), ns, "state length");
+        assert_eq!(u.len(), nu, "input length");
+        if scratch.prepared != Some(self.stamp) {
+            scratch.regs = f.tape.registers();
+            f.tape.prepare(&mut scratch.regs);
+            scratch.regs[f.args..f.args + self.params.len()].copy_from_slice(&self.params);
+            scratch.prepared = Some(self.stamp);
+        }
+        let regs = &mut scratch.regs;
+        regs[0] = t;
+        regs[1..1 + ns].copy_from_slice(x);
+        regs[1 + ns..1 + ns + nu].copy_from_slice(u);
+        f.tape.eval_prepared(&[], regs, out);
     }
 
     fn shape_matrix(&self, key: &str, r: &DVector<f64>, rows: usize) -> Option<DMatrix<f64>> {

@@ -337,7 +337,19 @@ fn run<M: Reduced>(name: &str, make: &dyn Fn(&[f64]) -> M, defaults: &[f64]) {
         proptest::collection::vec(-2.0..2.0f64, nu),
         proptest::collection::vec(0.5..1.5f64, np),
     );
-    let mut runner = TestRunner::new(Config::with_cases(CASES));
+    // A fixed seed, so CI runs are reproducible, unless
+    // `ROUTH_PROPTEST_SEED` asks for another one (to explore locally).
+    let seed = std::env::var("ROUTH_PROPTEST_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0x5eed_2026);
+    let config = Config {
+        cases: CASES,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(seed),
+        failure_persistence: None,
+        ..Config::default()
+    };
+    let mut runner = TestRunner::new(config);
     runner
         .run(&strategy, |(t, x, u, scale)| {
             let params: Vec<f64> = defaults.iter().zip(&scale).map(|(d, s)| d * s).collect();
@@ -395,4 +407,23 @@ fn interpreted_parameters_are_checked_by_name() {
     );
     m.set_parameter("m", 2.0).expect("a parameter");
     assert_eq!(m.parameters()[0], 2.0);
+}
+
+/// The allocation-free path gives the trait's values, and follows a
+/// parameter change made after its scratch was prepared.
+#[test]
+fn interpreted_rhs_into_matches_rhs() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/car_on_ice.model");
+    let mut m = routh::Interpreted::load(&path).expect("loads");
+    let x = routh::nalgebra::DVector::from_fn(9, |i, _| 0.1 * i as f64 - 0.3);
+    let u = routh::nalgebra::DVector::zeros(0);
+    let mut scratch = routh::interpret::Scratch::default();
+    let mut out = vec![0.0; 9];
+    for c_c in [1.0, 2.5] {
+        m.set_parameter("C_c", c_c).expect("a parameter");
+        for t in [0.0, 1.0] {
+            m.rhs_into(t, x.as_slice(), u.as_slice(), &mut scratch, &mut out);
+            assert_eq!(out, m.rhs(t, &x, &u).as_slice());
+        }
+    }
 }

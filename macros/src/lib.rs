@@ -54,8 +54,8 @@ fn attrs(input: &DeriveInput) -> syn::Result<Attrs> {
         if a.path().is_ident("model") {
             let Meta::NameValue(nv) = &a.meta else {
                 return Err(syn::Error::new(
-                    a.span(),
-                    "write the model file as `#[model = \"models/NAME.model\"]`",
+                    a.meta.span(),
+                    "write the model file as `#[model = \"path/to/NAME.model\"]`",
                 ));
             };
             let Expr::Lit(l) = &nv.value else {
@@ -97,7 +97,7 @@ fn expand(input: &DeriveInput) -> syn::Result<proc_macro2::TokenStream> {
     let Some((file, file_span)) = a.model else {
         return Err(syn::Error::new(
             ident.span(),
-            "missing the model file: add `#[model = \"models/NAME.model\"]`",
+            "missing the model file: add `#[model = \"path/to/NAME.model\"]` (relative to the crate's directory)",
         ));
     };
     if !input.generics.params.is_empty() {
@@ -145,7 +145,9 @@ fn expand(input: &DeriveInput) -> syn::Result<proc_macro2::TokenStream> {
     }
     let model = routh_engine::model::load(&path).map_err(|d| {
         let prefix = format!("{}/", dir.display());
-        syn::Error::new(file_span, d.to_string().replace(&prefix, ""))
+        // rustc prefixes `error: ` itself; drop the rendered diagnostic's own.
+        let msg = d.to_string().replace(&prefix, "");
+        syn::Error::new(file_span, msg.strip_prefix("error: ").unwrap_or(&msg))
     })?;
     // Fields against parameters.
     let mut problems = Vec::new();

@@ -4,6 +4,7 @@
 mod ast;
 mod canonical;
 mod cas_props;
+mod codegen;
 mod derive;
 mod fixtures;
 mod matrix_props;

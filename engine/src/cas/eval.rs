@@ -158,6 +158,8 @@ impl Cas {
             args,
             outputs,
             n_inputs: inputs.len(),
+            first: 0,
+            consts: Vec::new(),
         })
     }
 }
@@ -184,6 +186,16 @@ pub(crate) enum Op {
     /// register's own instruction is a `Nop`).
     SinCos(u32, u32, u32),
     Nop,
+    /// `a·b + c` (`(a, b, c)`).
+    MulAdd(u32, u32, u32),
+    /// `a·b − c`.
+    MulSub(u32, u32, u32),
+    /// `c − a·b`.
+    SubMul(u32, u32, u32),
+    /// `a·b + c·d`.
+    Dot(u32, u32, u32, u32),
+    /// `a·b − c·d`.
+    Cross(u32, u32, u32, u32),
 }
 
 /// A compiled, allocation-free evaluator for a set of expressions.
@@ -193,18 +205,39 @@ pub struct Tape {
     args: Vec<u32>,
     outputs: Vec<u32>,
     n_inputs: usize,
+    /// Register of the first instruction's result (instruction `i` writes
+    /// register `first + i`); registers below hold the inputs and then
+    /// `consts`. Zero for tapes of [`Cas::compile`], whose inputs and
+    /// constants are instructions.
+    first: usize,
+    /// Constants held in registers `n_inputs..first`.
+    consts: Vec<f64>,
 }
 
 impl Tape {
     /// A tape from instructions in register order (for code generation's
     /// straight-line programs).
-    pub(crate) fn from_ops(ops: Vec<Op>, outputs: Vec<u32>, n_inputs: usize) -> Tape {
+    /// Registers: the inputs, then `consts`, then one per instruction.
+    pub(crate) fn from_ops(
+        ops: Vec<Op>,
+        consts: Vec<f64>,
+        outputs: Vec<u32>,
+        n_inputs: usize,
+    ) -> Tape {
         Tape {
             ops,
             args: Vec::new(),
             outputs,
             n_inputs,
+            first: n_inputs + consts.len(),
+            consts,
         }
+    }
+
+    /// Writes the constants into a register file (once; see
+    /// [`Tape::eval_prepared`]).
+    pub fn prepare(&self, regs: &mut [f64]) {
+        regs[self.n_inputs..self.first].copy_from_slice(&self.consts);
     }
 
     /// The number of instructions (shared nodes count once).
@@ -229,7 +262,12 @@ impl Tape {
 
     /// A register file of the right size, to reuse across calls.
     pub fn registers(&self) -> Vec<f64> {
-        vec![0.0; self.ops.len()]
+        vec![0.0; self.register_count()]
+    }
+
+    /// The size of the register file.
+    pub fn register_count(&self) -> usize {
+        self.first + self.ops.len()
     }
 
     /// Evaluates the tape: `inputs` in the order given to [`Cas::compile`],
@@ -241,11 +279,32 @@ impl Tape {
     /// error, not a property of the data).
     pub fn eval_into(&self, inputs: &[f64], regs: &mut [f64], out: &mut [f64]) {
         assert_eq!(inputs.len(), self.n_inputs, "wrong number of tape inputs");
+        if self.first > 0 {
+            regs[..self.n_inputs].copy_from_slice(inputs);
+            self.prepare(regs);
+        }
+        self.eval_prepared(inputs, regs, out);
+    }
+
+    /// Evaluates a tape whose register file already holds the inputs (in
+    /// its first registers) and the constants ([`Tape::prepare`]): the
+    /// allocation-free inner loop for repeated calls. `inputs` is read only
+    /// by tapes of [`Cas::compile`].
+    ///
+    /// # Panics
+    ///
+    /// If `regs` or `out` have the wrong length.
+    pub fn eval_prepared(&self, inputs: &[f64], regs: &mut [f64], out: &mut [f64]) {
         assert_eq!(
             out.len(),
             self.outputs.len(),
             "wrong number of tape outputs"
         );
+        assert!(
+            regs.len() >= self.first + self.ops.len(),
+            "register file too small"
+        );
+        let first = self.first;
         for (i, op) in self.ops.iter().enumerate() {
             let v = match *op {
                 Op::Const(c) => c,
@@ -274,8 +333,17 @@ impl Tape {
                     continue;
                 }
                 Op::Nop => continue,
+                Op::MulAdd(a, b, c) => regs[a as usize] * regs[b as usize] + regs[c as usize],
+                Op::MulSub(a, b, c) => regs[a as usize] * regs[b as usize] - regs[c as usize],
+                Op::SubMul(a, b, c) => regs[c as usize] - regs[a as usize] * regs[b as usize],
+                Op::Dot(a, b, c, d) => {
+                    regs[a as usize] * regs[b as usize] + regs[c as usize] * regs[d as usize]
+                }
+                Op::Cross(a, b, c, d) => {
+                    regs[a as usize] * regs[b as usize] - regs[c as usize] * regs[d as usize]
+                }
             };
-            regs[i] = v;
+            regs[first + i] = v;
         }
         for (o, &r) in out.iter_mut().zip(&self.outputs) {
             *o = regs[r as usize];

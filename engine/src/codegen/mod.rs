@@ -947,7 +947,7 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
         }
     };
     Ok(Generated {
-        tokens,
+        tokens: tidy(tokens),
         ops: g.ops,
         programs: g.programs,
         jacobian_entries: entries.iter().map(|&(r, c, _)| (r, c)).collect(),
@@ -1158,4 +1158,90 @@ fn has_denominator(cas: &Cas, e: ExprId) -> bool {
         Node::Func(_, x) => has_denominator(cas, *x),
         _ => false,
     }
+}
+
+/// Makes generated tokens read as written by hand: integer literals
+/// without their `usize` suffix, `concat!` of string literals folded into
+/// one literal, and doc strings starting with a space (`/// text`).
+fn tidy(tokens: TokenStream) -> TokenStream {
+    use proc_macro2::{Group, TokenTree};
+    let trees: Vec<TokenTree> = tokens.into_iter().collect();
+    let mut out: Vec<TokenTree> = Vec::with_capacity(trees.len());
+    let mut i = 0;
+    while i < trees.len() {
+        match &trees[i] {
+            TokenTree::Ident(id) if id == "concat" => {
+                // concat!("a", "b", …) of literals only.
+                if let (Some(TokenTree::Punct(bang)), Some(TokenTree::Group(g))) =
+                    (trees.get(i + 1), trees.get(i + 2))
+                {
+                    if bang.as_char() == '!' {
+                        if let Some(text) = concat_literals(g) {
+                            out.push(TokenTree::Literal(Literal::string(&text)));
+                            i += 3;
+                            continue;
+                        }
+                    }
+                }
+                out.push(trees[i].clone());
+            }
+            TokenTree::Literal(l) => {
+                let t = l.to_string();
+                match t
+                    .strip_suffix("usize")
+                    .and_then(|d| d.parse::<usize>().ok())
+                {
+                    Some(n) => out.push(TokenTree::Literal(Literal::usize_unsuffixed(n))),
+                    None => out.push(trees[i].clone()),
+                }
+            }
+            TokenTree::Group(g) => {
+                let mut inner = tidy(g.stream());
+                // `#[doc = "…"]`: a space after `///`.
+                if g.delimiter() == proc_macro2::Delimiter::Bracket {
+                    inner = space_doc(inner);
+                }
+                let mut ng = Group::new(g.delimiter(), inner);
+                ng.set_span(g.span());
+                out.push(TokenTree::Group(ng));
+            }
+            t => out.push(t.clone()),
+        }
+        i += 1;
+    }
+    out.into_iter().collect()
+}
+
+/// The text of `("a", "b", …)` when every element is a plain string literal.
+fn concat_literals(g: &proc_macro2::Group) -> Option<String> {
+    use proc_macro2::TokenTree;
+    let mut text = String::new();
+    for t in g.stream() {
+        match t {
+            TokenTree::Punct(p) if p.as_char() == ',' => {}
+            TokenTree::Literal(l) => {
+                let s: syn::LitStr = syn::parse2(TokenTree::Literal(l).into()).ok()?;
+                text.push_str(&s.value());
+            }
+            _ => return None,
+        }
+    }
+    Some(text)
+}
+
+fn space_doc(attr: TokenStream) -> TokenStream {
+    use proc_macro2::TokenTree;
+    let trees: Vec<TokenTree> = attr.clone().into_iter().collect();
+    if let [TokenTree::Ident(id), TokenTree::Punct(eq), TokenTree::Literal(l)] = &trees[..] {
+        if id == "doc" && eq.as_char() == '=' {
+            if let Ok(s) = syn::parse2::<syn::LitStr>(TokenTree::Literal(l.clone()).into()) {
+                let v = s.value();
+                if !v.starts_with(' ') {
+                    let lit = Literal::string(&format!(" {v}"));
+                    return quote!(doc = #lit);
+                }
+            }
+        }
+    }
+    attr
 }

@@ -898,17 +898,78 @@ impl Program {
     }
 
     /// The program as the engine's numeric [`Tape`] over `n_inputs`
-    /// inputs (an interpreter of the same straight-line code).
+    /// inputs (an interpreter of the same straight-line code): input `k` in
+    /// register `k`, then the constants, then one register per operation.
     pub fn to_tape(&self, n_inputs: usize) -> Tape {
         use crate::cas::eval::Op as T;
-        let r = |v: V| v.0;
+        // Products used once, by a sum, are fused into it (`a·b ± c·d` is
+        // one instruction): the same arithmetic, in fewer dispatches.
+        let mut uses = vec![0usize; self.ops.len()];
+        for op in &self.ops {
+            for c in children(op) {
+                uses[c.index()] += 1;
+            }
+        }
+        for &o in &self.outputs {
+            uses[o.index()] += 1;
+        }
+        let single_mul = |v: V| uses[v.index()] == 1 && matches!(self.ops[v.index()], Op::Mul(..));
+        let mut fused = vec![false; self.ops.len()];
+        for op in &self.ops {
+            if let Op::Add(a, b) | Op::Sub(a, b) = *op {
+                if single_mul(a) {
+                    fused[a.index()] = true;
+                }
+                if single_mul(b) {
+                    fused[b.index()] = true;
+                }
+            }
+        }
+        // Registers.
+        let mut reg = vec![0u32; self.ops.len()];
+        let mut consts = Vec::new();
+        for (i, op) in self.ops.iter().enumerate() {
+            match *op {
+                Op::Load(k) => reg[i] = k,
+                Op::Const(b) => {
+                    reg[i] = (n_inputs + consts.len()) as u32;
+                    consts.push(f64::from_bits(b));
+                }
+                _ => {}
+            }
+        }
+        let first = n_inputs + consts.len();
+        let mut next = first as u32;
+        for (i, op) in self.ops.iter().enumerate() {
+            if !matches!(op, Op::Load(_) | Op::Const(_)) && !fused[i] {
+                reg[i] = next;
+                next += 1;
+            }
+        }
+        let r = |v: V| reg[v.index()];
+        let factors = |v: V| match self.ops[v.index()] {
+            Op::Mul(x, y) if fused[v.index()] => Some((r(x), r(y))),
+            _ => None,
+        };
         let mut ops = Vec::with_capacity(self.ops.len());
         for (i, op) in self.ops.iter().enumerate() {
+            if fused[i] {
+                continue;
+            }
             ops.push(match *op {
-                Op::Const(b) => T::Const(f64::from_bits(b)),
-                Op::Load(k) => T::Input(k),
-                Op::Add(a, b) => T::Add2(r(a), r(b)),
-                Op::Sub(a, b) => T::Sub(r(a), r(b)),
+                Op::Const(_) | Op::Load(_) => continue,
+                Op::Add(a, b) => match (factors(a), factors(b)) {
+                    (Some((x, y)), Some((z, w))) => T::Dot(x, y, z, w),
+                    (Some((x, y)), None) => T::MulAdd(x, y, r(b)),
+                    (None, Some((z, w))) => T::MulAdd(z, w, r(a)),
+                    (None, None) => T::Add2(r(a), r(b)),
+                },
+                Op::Sub(a, b) => match (factors(a), factors(b)) {
+                    (Some((x, y)), Some((z, w))) => T::Cross(x, y, z, w),
+                    (Some((x, y)), None) => T::MulSub(x, y, r(b)),
+                    (None, Some((z, w))) => T::SubMul(z, w, r(a)),
+                    (None, None) => T::Sub(r(a), r(b)),
+                },
                 Op::Mul(a, b) => T::Mul2(r(a), r(b)),
                 Op::Div(a, b) => T::Div(r(a), r(b)),
                 Op::Neg(a) => T::Neg(r(a)),
@@ -916,7 +977,7 @@ impl Program {
                     let s = self.index.get(&Op::Sin(a)).copied();
                     let c = self.index.get(&Op::Cos(a)).copied();
                     match (s, c) {
-                        (Some(s), Some(c)) if s.index() == i || c.index() == i => {
+                        (Some(s), Some(c)) => {
                             if s.index().min(c.index()) == i {
                                 T::SinCos(r(a), r(s), r(c))
                             } else {
@@ -932,7 +993,12 @@ impl Program {
                 Op::Powf(a, b) => T::Powf(r(a), r(b)),
             });
         }
-        Tape::from_ops(ops, self.outputs.iter().map(|&v| r(v)).collect(), n_inputs)
+        Tape::from_ops(
+            ops,
+            consts,
+            self.outputs.iter().map(|&v| r(v)).collect(),
+            n_inputs,
+        )
     }
 
     /// Evaluates the program at `inputs` (for tests of the lowering).

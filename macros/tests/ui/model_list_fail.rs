@@ -1,0 +1,9 @@
+use routh_macros::Reduced;
+
+#[derive(Reduced)]
+#[model("beanie.model")]
+pub struct Beanie {
+    pub m: f64,
+}
+
+fn main() {}

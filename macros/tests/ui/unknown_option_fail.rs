@@ -1,0 +1,10 @@
+use routh_macros::Reduced;
+
+#[derive(Reduced)]
+#[model = "beanie.model"]
+#[reduced(debug)]
+pub struct Beanie {
+    pub m: f64,
+}
+
+fn main() {}
