@@ -39,17 +39,7 @@ fn reference(name: &str) -> Reference {
         .iter()
         .map(|&r| eq.state.iter().map(|s| cas.diff(r, s)).collect())
         .collect();
-    let energy = model.lagrangian.map(|l| {
-        let mut terms = Vec::new();
-        for c in model.coordinates() {
-            let v = Symbol::new(&c, 1);
-            let d = cas.diff(l, &v);
-            let vs = cas.symbol(v);
-            terms.push(cas.mul2(vs, d));
-        }
-        terms.push(cas.neg(l));
-        cas.add(&terms)
-    });
+    let energy = routh::mechanics::energy(&mut cas, &model);
     Reference {
         model,
         red,

@@ -1195,6 +1195,38 @@ impl Cas {
     }
 }
 
+/// `p` with `x² = 1 − y²` applied until `x` has degree one at most:
+/// `Σ p_k x^k → Σ p_k x^(k mod 2) (1 − y²)^(k div 2)` (`x, y` are the sine
+/// and cosine of one angle, either way round). `None` past the budget.
+fn reduce_squares(p: &Poly, x: Var, y: Var, bud: &super::poly::Budget) -> Option<Poly> {
+    let d = p.degree(x);
+    if d < 2 {
+        return Some(p.clone());
+    }
+    let one_minus_y2 = Poly::one().sub(&Poly::monomial(Mono::var(y, 2), Q::one()));
+    let mut by_power: Vec<Vec<(Mono, Q)>> = vec![Vec::new(); d as usize + 1];
+    for (m, q) in p.terms() {
+        let (k, rest) = m.split(x);
+        by_power[k as usize].push((rest, q.clone()));
+    }
+    let mut out = Poly::zero();
+    let mut power = Poly::one();
+    for (k, terms) in by_power.into_iter().enumerate() {
+        if k >= 2 && k % 2 == 0 {
+            power = power.mul(&one_minus_y2, bud).ok()?;
+        }
+        if terms.is_empty() {
+            continue;
+        }
+        let mut part = Poly::from_terms(terms).mul(&power, bud).ok()?;
+        if k % 2 == 1 {
+            part = part.mul(&Poly::var(x), bud).ok()?;
+        }
+        out = out.add(&part);
+    }
+    Some(out)
+}
+
 /// # The free view of trigonometric polynomials
 impl Cas {
     /// `e` as a polynomial in which `sin a` and `cos a` of symbols are
@@ -1225,33 +1257,7 @@ impl Cas {
         let bud = self.budget.clone();
         let mut p = p;
         for (s, c) in sines {
-            let d = p.degree(s);
-            if d < 2 {
-                continue;
-            }
-            // p = Σ p_k s^k  →  Σ p_k s^(k mod 2) (1 − c²)^(k div 2)
-            let one_minus_c2 = Poly::one().sub(&Poly::monomial(Mono::var(c, 2), Q::one()));
-            let mut by_power: Vec<Vec<(Mono, Q)>> = vec![Vec::new(); d as usize + 1];
-            for (m, q) in p.terms() {
-                let (k, rest) = m.split(s);
-                by_power[k as usize].push((rest, q.clone()));
-            }
-            let mut out = Poly::zero();
-            let mut power = Poly::one();
-            for (k, terms) in by_power.into_iter().enumerate() {
-                if k >= 2 && k % 2 == 0 {
-                    power = power.mul(&one_minus_c2, &bud).ok()?;
-                }
-                if terms.is_empty() {
-                    continue;
-                }
-                let mut part = Poly::from_terms(terms).mul(&power, &bud).ok()?;
-                if k % 2 == 1 {
-                    part = part.mul(&Poly::var(s), &bud).ok()?;
-                }
-                out = out.add(&part);
-            }
-            p = out;
+            p = reduce_squares(&p, s, c, &bud)?;
         }
         let out = self.factored_expr(&p, false);
         self.trig_cache.entry(out).or_insert((p, Poly::one()));
@@ -1288,29 +1294,7 @@ impl Cas {
                 _ => return None,
             };
             let (_, s) = self.cos_sin(angle);
-            // p = Σ p_k c^k  →  Σ p_k c^(k mod 2) (1 − s²)^(k div 2)
-            let one_minus_s2 = Poly::one().sub(&Poly::monomial(Mono::var(s, 2), Q::one()));
-            let mut by_power: Vec<Vec<(Mono, Q)>> = vec![Vec::new(); d as usize + 1];
-            for (m, q) in p.terms() {
-                let (k, rest) = m.split(c);
-                by_power[k as usize].push((rest, q.clone()));
-            }
-            let mut out = Poly::zero();
-            let mut power = Poly::one();
-            for (k, terms) in by_power.into_iter().enumerate() {
-                if k >= 2 && k % 2 == 0 {
-                    power = power.mul(&one_minus_s2, &bud).ok()?;
-                }
-                if terms.is_empty() {
-                    continue;
-                }
-                let mut part = Poly::from_terms(terms).mul(&power, &bud).ok()?;
-                if k % 2 == 1 {
-                    part = part.mul(&Poly::var(c), &bud).ok()?;
-                }
-                out = out.add(&part);
-            }
-            p = out;
+            p = reduce_squares(&p, c, s, &bud)?;
             changed = true;
         }
         changed.then(|| self.poly_to_expr(&p))

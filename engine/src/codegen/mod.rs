@@ -689,20 +689,9 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
     };
 
     // Energy, momentum, constraints, outputs.
-    let energy = match model.lagrangian {
-        Some(l) => {
-            let cas = &mut g.cas;
-            let mut terms = Vec::new();
-            for c in model.coordinates() {
-                let v = Symbol::new(&c, 1);
-                let d = cas.diff(l, &v);
-                let vs = cas.symbol(v);
-                terms.push(cas.mul2(vs, d));
-            }
-            let nl = cas.neg(l);
-            terms.push(nl);
-            let e = cas.add(&terms);
-            let e = cas.simplify(e).unwrap_or(e);
+    let energy = match crate::mechanics::energy(&mut g.cas, model) {
+        Some(e) => {
+            let e = g.cas.simplify(e).unwrap_or(e);
             let b = g.body("energy", "energy".to_string(), Args::Qv, &[], &[e])?;
             let (stmts, ret) = (&b.stmts, &b.outputs[0]);
             quote! {

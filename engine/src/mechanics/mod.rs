@@ -7,3 +7,22 @@ pub mod report;
 pub mod verify;
 
 pub use reduce::{reduce, Case, Eigenvalues, Equations, ReduceError, Reduction};
+
+use crate::cas::{Cas, ExprId, Symbol};
+use crate::model::Model;
+
+/// The energy `Σ q̇ ∂L/∂q̇ − L` of a model with a Lagrangian, in
+/// coordinates, velocities and parameters (not simplified), built in `cas`
+/// (the model's workspace or a clone of it).
+pub fn energy(cas: &mut Cas, model: &Model) -> Option<ExprId> {
+    let l = model.lagrangian?;
+    let mut terms = Vec::new();
+    for c in model.coordinates() {
+        let v = Symbol::new(&c, 1);
+        let d = cas.diff(l, &v);
+        let vs = cas.symbol(v);
+        terms.push(cas.mul2(vs, d));
+    }
+    terms.push(cas.neg(l));
+    Some(cas.add(&terms))
+}
