@@ -620,34 +620,35 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
             }
         })
     };
-    let locked = shape_fn(
-        &mut g,
-        "locked_inertia",
-        "The locked inertia I_loc",
-        red.locked_inertia.as_ref(),
-        quote!(Self::Inertia),
-    )?;
-    let mech = shape_fn(
-        &mut g,
-        "mechanical_connection",
-        "The mechanical connection A_mech",
-        red.mechanical_connection.as_ref(),
-        quote!(Self::Connection),
-    )?;
-    let stokes = shape_fn(
-        &mut g,
-        "stokes_connection",
-        "The Stokes connection A_Stokes",
-        red.stokes_connection.as_ref(),
-        quote!(Self::Connection),
-    )?;
-    let nh = shape_fn(
-        &mut g,
-        "nonholonomic_connection",
-        "The nonholonomic connection",
-        red.nonholonomic_connection.as_ref(),
-        quote!(Self::Connection),
-    )?;
+    let mut shape_fns = Vec::new();
+    for (f, what, mat, ty) in [
+        (
+            "locked_inertia",
+            "The locked inertia I_loc",
+            red.locked_inertia.as_ref(),
+            quote!(Self::Inertia),
+        ),
+        (
+            "mechanical_connection",
+            "The mechanical connection A_mech",
+            red.mechanical_connection.as_ref(),
+            quote!(Self::Connection),
+        ),
+        (
+            "stokes_connection",
+            "The Stokes connection A_Stokes",
+            red.stokes_connection.as_ref(),
+            quote!(Self::Connection),
+        ),
+        (
+            "nonholonomic_connection",
+            "The nonholonomic connection",
+            red.nonholonomic_connection.as_ref(),
+            quote!(Self::Connection),
+        ),
+    ] {
+        shape_fns.push(shape_fn(&mut g, f, what, mat, ty)?);
+    }
 
     // Curvature.
     let mut arms = Vec::new();
@@ -924,10 +925,7 @@ pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Genera
             #coordinates
             #velocities
             #state_from
-            #locked
-            #mech
-            #stokes
-            #nh
+            #(#shape_fns)*
             #curvature
             #energy
             #momentum

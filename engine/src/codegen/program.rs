@@ -279,16 +279,10 @@ impl Program {
             (Some(0.0), _) | (_, Some(0.0)) => return self.c(0.0),
             _ => {}
         }
+        if let Some(v) = self.pull_signs(a, b, Program::mul) {
+            return v;
+        }
         match (self.ops[a.index()].clone(), self.ops[b.index()].clone()) {
-            (Op::Neg(x), Op::Neg(y)) => self.mul(x, y),
-            (Op::Neg(x), _) => {
-                let m = self.mul(x, b);
-                self.neg(m)
-            }
-            (_, Op::Neg(y)) => {
-                let m = self.mul(a, y);
-                self.neg(m)
-            }
             // A constant joins a parameter: `C_c * (2 * x)` is
             // `(2 * C_c) * x`, one value with the other uses of `2 * C_c`.
             (_, Op::Mul(x, y))
@@ -313,8 +307,7 @@ impl Program {
     }
 
     /// `(constant, other)` of a product of two values one of which is a
-    /// constant.
-    /// The other value is neither constant nor a parameter (so that the
+    /// constant and the other neither constant nor a parameter (so that the
     /// rewrite it enables terminates).
     fn const_factor(&self, x: V, y: V) -> Option<(V, V)> {
         let (k, other) = match (self.constant(x), self.constant(y)) {
@@ -333,17 +326,25 @@ impl Program {
         if self.constant(a) == Some(0.0) {
             return a;
         }
+        self.pull_signs(a, b, Program::div)
+            .unwrap_or_else(|| self.op(Op::Div(a, b)))
+    }
+
+    /// `f(a, b)` for a product or quotient with a negated operand, the
+    /// negation taken outside (`(-x)·y = -(x·y)`, `(-x)/(-y) = x/y`);
+    /// `None` when neither operand is negated.
+    fn pull_signs(&mut self, a: V, b: V, f: fn(&mut Program, V, V) -> V) -> Option<V> {
         match (self.ops[a.index()].clone(), self.ops[b.index()].clone()) {
-            (Op::Neg(x), Op::Neg(y)) => self.div(x, y),
+            (Op::Neg(x), Op::Neg(y)) => Some(f(self, x, y)),
             (Op::Neg(x), _) => {
-                let d = self.div(x, b);
-                self.neg(d)
+                let v = f(self, x, b);
+                Some(self.neg(v))
             }
             (_, Op::Neg(y)) => {
-                let d = self.div(a, y);
-                self.neg(d)
+                let v = f(self, a, y);
+                Some(self.neg(v))
             }
-            _ => self.op(Op::Div(a, b)),
+            _ => None,
         }
     }
 
