@@ -68,6 +68,9 @@ pub struct Cas {
     pub(crate) trig_cache: HashMap<ExprId, (poly::Poly, poly::Poly)>,
     /// Square-free decompositions already computed for presentation.
     pub(crate) square_free_cache: HashMap<poly::Poly, Vec<(poly::Poly, u32)>>,
+    /// Texts of printed subexpressions, for [`Cas::present`]'s length
+    /// comparisons.
+    pub(crate) text_memo: print::TextMemo,
     pub(crate) budget: Budget,
     /// Nesting of normal-form computations; the work budget restarts at 0.
     pub(crate) nf_depth: u32,

@@ -718,6 +718,12 @@ impl Poly {
 /// the non-constant `(fᵢ, i)` (Yun's algorithm in one variable at a time,
 /// with the content in that variable decomposed recursively).
 pub fn square_free(p: &Poly, budget: &Budget) -> Result<Vec<(Poly, u32)>, CasError> {
+    if p.as_constant().is_some() {
+        return Ok(Vec::new());
+    }
+    if certified_square_free(p) {
+        return Ok(vec![(p.primitive(), 1)]);
+    }
     let mut out: Vec<(Poly, u32)> = Vec::new();
     square_free_into(&p.primitive(), budget, &mut out)?;
     // Merge factors of equal multiplicity (from the content and the primitive part).
@@ -1087,6 +1093,33 @@ fn modular_degree_bounds(
         return Ok(None);
     }
     Ok(Some(out))
+}
+
+/// Whether `p` is proved square-free by its univariate images modulo P:
+/// for each variable `v`, an image of full degree in `v` that is coprime
+/// to its derivative. (A repeated factor `f²` involving `v` maps to a
+/// repeated factor of such an image, of positive degree since the leading
+/// coefficient survives.) `false` means only "not proved".
+fn certified_square_free(p: &Poly) -> bool {
+    let Some(res) = p
+        .terms()
+        .iter()
+        .map(|(_, c)| q_mod(c))
+        .collect::<Option<Vec<u64>>>()
+    else {
+        return false;
+    };
+    p.vars().into_iter().all(|v| {
+        let d = p.degree(v) as usize;
+        (0..2).any(|k| {
+            let im = image(p, &res, v, k);
+            if im[d] == 0 {
+                return false;
+            }
+            let der: Vec<u64> = (1..=d).map(|i| mulmod(im[i], i as u64 % P)).collect();
+            uni_gcd_degree(im, der) == 0
+        })
+    })
 }
 
 /// The least common multiple of two polynomials (primitive, up to the

@@ -73,3 +73,26 @@ fn budget_refuses_huge_powers() {
     assert!(matches!(a.pow(100_000, &b), Err(CasError::TooLarge(_))));
     assert_eq!(a.pow(3, &b).unwrap().len(), 4);
 }
+
+#[test]
+fn square_free_certificate_and_decomposition() {
+    let b = Budget::default();
+    let a = p(&[(1, &[(0, 1)]), (1, &[(1, 1)])]); // x + y
+    let c = p(&[(1, &[(0, 1)]), (-1, &[(1, 1)]), (3, &[(2, 2)])]); // x - y + 3z²
+    let z = Poly::var(2);
+    let ac = a.mul(&c, &b).unwrap();
+    // A product of distinct irreducibles is proved square-free by its images.
+    assert!(certified_square_free(&ac));
+    assert_eq!(square_free(&ac, &b).unwrap(), vec![(ac.primitive(), 1)]);
+    // A repeated factor in any variable is never certified away: (x + y)² (x - y + 3z²),
+    // and z² (x + y), whose square sits in the content.
+    let a2c = ac.mul(&a, &b).unwrap();
+    assert!(!certified_square_free(&a2c));
+    let sf = square_free(&a2c, &b).unwrap();
+    assert_eq!(sf.len(), 2);
+    assert_eq!(sf[1].1, 2);
+    assert!(sf[1].0 == a.primitive() || sf[1].0 == a.primitive().neg());
+    let z2a = z.mul(&z, &b).unwrap().mul(&a, &b).unwrap();
+    assert!(!certified_square_free(&z2a));
+    assert!(square_free(&z2a, &b).unwrap().iter().any(|(f, k)| *k == 2 && (f == &z || f == &z.neg())));
+}

@@ -118,18 +118,13 @@ impl Cas {
                 self.untan(rf.num, rf.den)?
             }
         };
-        let trig = num.vars().into_iter().chain(den.vars()).any(|v| {
-            matches!(
-                self.gens[v as usize].kind,
-                GenKind::Cos | GenKind::Sin { .. }
-            )
-        });
+        let trig = self.has_trig(&num) || self.has_trig(&den);
         if num.is_zero() || (!trig && num.len() + den.len() <= 3) {
             // Nothing to gain on a monomial or two.
             return Ok(canonical);
         }
         let mut best = canonical;
-        let mut best_len = self.to_text(canonical).len();
+        let mut best_len = self.text_len(canonical);
         let nums = self.forms(&num, false);
         let dens = if den.is_one() {
             vec![self.arena.one()]
@@ -139,7 +134,7 @@ impl Cas {
         for &n in &nums {
             for &d in &dens {
                 let cand = self.arena.div(n, d);
-                let len = self.to_text(cand).len();
+                let len = self.text_len(cand);
                 if len < best_len {
                     best = cand;
                     best_len = len;
@@ -150,15 +145,41 @@ impl Cas {
         Ok(best)
     }
 
+    /// Whether a polynomial has sine or cosine generators.
+    fn has_trig(&self, p: &Poly) -> bool {
+        p.terms().iter().any(|(m, _)| {
+            m.0.iter().any(|&(v, _)| {
+                matches!(
+                    self.gens[v as usize].kind,
+                    GenKind::Cos | GenKind::Sin { .. }
+                )
+            })
+        })
+    }
+
+    /// The length of [`Arena::to_text`](super::expr::Arena::to_text),
+    /// remembering the texts of subexpressions: candidate forms share most
+    /// of theirs.
+    pub(crate) fn text_len(&mut self, e: ExprId) -> usize {
+        let mut memo = Some(std::mem::take(&mut self.text_memo));
+        let n = self.arena.text_len_memo(e, &mut memo);
+        self.text_memo = memo.unwrap_or_default();
+        n
+    }
+
     /// Candidate presentations of a polynomial in sines and cosines: with
     /// repeated factors as powers, and linearised.
     fn forms(&mut self, p: &Poly, denominator: bool) -> Vec<ExprId> {
         let mut out = vec![self.factored_expr(p, true)];
+        if !self.has_trig(p) {
+            // Linearising changes nothing without sines and cosines.
+            return out;
+        }
         // Repeated factors as powers, each factor in its shorter form.
         let mut shorter = |cas: &mut Cas, f: &Poly| {
             let plain = cas.poly_to_expr(f);
             match cas.linearised(f) {
-                Some(l) if cas.to_text(l).len() < cas.to_text(plain).len() => l,
+                Some(l) if cas.text_len(l) < cas.text_len(plain) => l,
                 _ => plain,
             }
         };

@@ -99,7 +99,7 @@ pub struct Text<'a> {
 impl fmt::Display for Text<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let mut s = String::new();
-        text(self.arena, self.expr, 0, false, &mut s);
+        text(self.arena, self.expr, 0, false, &mut s, &mut None);
         f.write_str(&s)
     }
 }
@@ -116,6 +116,14 @@ impl Arena {
     /// Human text as a `String`.
     pub fn to_text(&self, e: ExprId) -> String {
         self.display(e).to_string()
+    }
+
+    /// The length of [`Arena::to_text`], with the texts of compound
+    /// subexpressions kept in `memo` for the next call.
+    pub(crate) fn text_len_memo(&self, e: ExprId, memo: &mut Option<TextMemo>) -> usize {
+        let mut s = String::new();
+        text(self, e, 0, false, &mut s, memo);
+        s.len()
     }
 
     /// A LaTeX fragment (math mode).
@@ -184,7 +192,45 @@ fn text_num(q: &Q, prec: u8, negate: bool, out: &mut String) {
     }
 }
 
-fn text(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
+/// Texts of compound nodes already printed, by `(node, precedence,
+/// negated)`: [`Cas::text_len`](super::Cas::text_len) compares many
+/// candidate forms that share their subexpressions.
+pub(crate) type TextMemo = rustc_hash::FxHashMap<(ExprId, u8, bool), Box<str>>;
+
+fn text(
+    a: &Arena,
+    e: ExprId,
+    prec: u8,
+    negate: bool,
+    out: &mut String,
+    memo: &mut Option<TextMemo>,
+) {
+    let compound = !matches!(a.node(e), Node::Num(_) | Node::Sym(_) | Node::Pi);
+    if compound {
+        if let Some(m) = memo {
+            if let Some(t) = m.get(&(e, prec, negate)) {
+                out.push_str(t);
+                return;
+            }
+        }
+    }
+    let start = out.len();
+    text_node(a, e, prec, negate, out, memo);
+    if compound {
+        if let Some(m) = memo {
+            m.insert((e, prec, negate), out[start..].into());
+        }
+    }
+}
+
+fn text_node(
+    a: &Arena,
+    e: ExprId,
+    prec: u8,
+    negate: bool,
+    out: &mut String,
+    memo: &mut Option<TextMemo>,
+) {
     match a.node(e) {
         Node::Num(q) => text_num(q, prec, negate, out),
         Node::Add(xs) => {
@@ -195,10 +241,10 @@ fn text(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
             }
             for (i, (t, neg)) in add_order(a, xs).into_iter().enumerate() {
                 if i == 0 {
-                    text(a, t, P_ADD, false, out);
+                    text(a, t, P_ADD, false, out, memo);
                 } else {
                     out.push_str(if neg { " - " } else { " + " });
-                    text(a, t, P_ADD, neg, out);
+                    text(a, t, P_ADD, neg, out, memo);
                 }
             }
             if negate || prec > P_ADD {
@@ -222,7 +268,7 @@ fn text(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
             }
             for &x in &p.num {
                 let mut s = String::new();
-                text(a, x, P_MUL + 1, false, &mut s);
+                text(a, x, P_MUL + 1, false, &mut s, memo);
                 items.push(s);
             }
             out.push_str(&items.join("*"));
@@ -231,7 +277,7 @@ fn text(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
                 dens.push(cd.to_string());
             }
             for (b, k) in &p.den {
-                dens.push(text_power(a, *b, k));
+                dens.push(text_power(a, *b, k, memo));
             }
             match dens.len() {
                 0 => {}
@@ -253,7 +299,7 @@ fn text(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
             if let Some(q) = a.as_num(*k) {
                 if is_half(q) {
                     out.push_str("sqrt(");
-                    text(a, *b, 0, false, out);
+                    text(a, *b, 0, false, out, memo);
                     out.push(')');
                     return;
                 }
@@ -264,9 +310,9 @@ fn text(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
             if prec > P_POW {
                 out.push('(');
             }
-            text(a, *b, P_POW + 1, false, out);
+            text(a, *b, P_POW + 1, false, out, memo);
             out.push('^');
-            text(a, *k, P_POW + 1, false, out);
+            text(a, *k, P_POW + 1, false, out, memo);
             if prec > P_POW {
                 out.push(')');
             }
@@ -289,7 +335,7 @@ fn text(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
             }
             out.push_str(f.name());
             out.push('(');
-            text(a, *x, 0, false, out);
+            text(a, *x, 0, false, out, memo);
             out.push(')');
         }
         Node::Mul(_) => unreachable!("products print through the product path"),
@@ -297,16 +343,16 @@ fn text(a: &Arena, e: ExprId, prec: u8, negate: bool, out: &mut String) {
 }
 
 /// `b^k` for a positive rational `k` (a denominator factor).
-fn text_power(a: &Arena, b: ExprId, k: &Q) -> String {
+fn text_power(a: &Arena, b: ExprId, k: &Q, memo: &mut Option<TextMemo>) -> String {
     let mut s = String::new();
     if is_half(k) {
         s.push_str("sqrt(");
-        text(a, b, 0, false, &mut s);
+        text(a, b, 0, false, &mut s, memo);
         s.push(')');
     } else if k.is_one() {
-        text(a, b, P_POW + 1, false, &mut s);
+        text(a, b, P_POW + 1, false, &mut s, memo);
     } else {
-        text(a, b, P_POW + 1, false, &mut s);
+        text(a, b, P_POW + 1, false, &mut s, memo);
         s.push('^');
         text_num(k, P_POW + 1, false, &mut s);
     }

@@ -488,3 +488,24 @@ fn trig_polynomials_take_the_free_ring_path_to_the_same_form() {
         assert_eq!(fast.to_text(f), slow.to_text(s), "{src}");
     }
 }
+
+#[test]
+fn memoised_text_lengths_match_the_printer() {
+    // Shared subexpressions printed in different contexts (negated, under
+    // a power, in a denominator) must not reuse each other's text.
+    let mut cas = Cas::new();
+    let srcs = [
+        "-(a + b)*c/(a + b)^2",
+        "(a + b)^3 - (a + b)",
+        "x/(a + b) - sin(a + b)*(c - d)",
+        "-(c - d)/(2*(a + b)) + sqrt(a + b)",
+        "(a + b)*(c - d) - (a + b)^(1/2)/3",
+    ];
+    let es: Vec<ExprId> = srcs.iter().map(|s| parse(&mut cas, s)).collect();
+    for _ in 0..2 {
+        for &e in &es {
+            let expected = cas.to_text(e).len();
+            assert_eq!(cas.text_len(e), expected, "{}", cas.to_text(e));
+        }
+    }
+}

@@ -154,6 +154,11 @@ impl Group {
             map.push((a, b));
         }
         let inst = |cas: &mut Cas, src: &str| -> Result<ExprId, CasError> {
+            match src {
+                "0" => return Ok(cas.zero()),
+                "1" => return Ok(cas.one()),
+                _ => {}
+            }
             // The tables are fixed text; a parse failure is a bug in them.
             let e = parse_expr(cas, src).unwrap_or_else(|e| panic!("group table `{src}`: {e}"));
             let e = cas.subst(e, &map);
