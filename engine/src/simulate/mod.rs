@@ -1,0 +1,3 @@
+//! Simulation of reduced models: numerical integration of their equations of motion.
+
+pub mod ode;
