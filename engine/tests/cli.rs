@@ -234,3 +234,189 @@ fn codegen_reports_model_errors_and_bad_type_names() {
     assert!(err.contains("`self` cannot be a Rust identifier"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Parses `routh simulate`'s CSV: the header and the rows.
+fn csv(out: &str) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut lines = out.lines();
+    let header: Vec<String> = lines
+        .next()
+        .expect("a header")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse::<f64>().expect("a number"))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn simulate_runs_every_bundled_model() {
+    // Every model, with its free inputs driven (velocity inputs by the
+    // default mode's syntax) and a moving initial condition where the
+    // constraints allow one.
+    for (name, args) in [
+        ("beanie", vec!["--input", "phi'=cos(t)", "--init", "x'=0.5"]),
+        ("beanie_damped_a", vec!["--input", "phi''=sin(2*t)"]),
+        ("beanie_damped_b", vec!["--input", "tau_phi=0.1*cos(t)"]),
+        (
+            "beanie_damped_c",
+            vec!["--input", "phi'=cos(t)", "--solver", "rodas4"],
+        ),
+        ("beanie_nh_a", vec!["--input", "phi'=cos(t)"]),
+        (
+            "chaplygin_beanie",
+            vec!["--input", "phi'=cos(t)", "--init", "x'=1"],
+        ),
+        (
+            "beanie_nh_c",
+            vec!["--input", "phi'=cos(t)", "--init", "y'=0.3"],
+        ),
+        (
+            "stokes_car",
+            vec!["--input", "phi'=0.2*cos(t)", "--input", "nu'=1"],
+        ),
+        ("car_on_ice", vec!["--param", "C_c=0.5", "--init", "x'=1"]),
+        (
+            "kinematic_car",
+            vec!["--input", "phi'=0.2*cos(t)", "--input", "nu'=1"],
+        ),
+        (
+            "three_link_swimmer",
+            vec!["--input", "phi'=cos(t)", "--input", "beta'=-sin(t)"],
+        ),
+        (
+            "chaplygin_beanie_heading_control",
+            vec![
+                "--init",
+                "theta=0.5",
+                "--init",
+                "x'=0.8775825618903728",
+                "--init",
+                "y'=0.479425538604203",
+            ],
+        ),
+    ] {
+        let path = model(name);
+        let mut a = vec!["simulate", path.as_str(), "--t-end", "5", "--samples", "11"];
+        a.extend(args.iter().copied());
+        let (code, out, err) = routh(&a);
+        assert_eq!(code, 0, "{name}: {err}");
+        let (header, rows) = csv(&out);
+        assert_eq!(header[0], "t", "{name}");
+        assert_eq!(rows.len(), 11, "{name}");
+        assert!(
+            rows.iter()
+                .all(|r| r.len() == header.len() && r.iter().all(|v| v.is_finite())),
+            "{name}"
+        );
+        assert_eq!(rows[10][0], 5.0, "{name}");
+        assert!(err.contains("steps"), "{name}: {err}");
+        // The group moved (columns 1 to 3 are group coordinates).
+        let moved = (1..=3).any(|i| (rows[10][i] - rows[0][i]).abs() > 1e-3);
+        assert!(moved, "{name}: the group did not move");
+    }
+}
+
+#[test]
+fn simulate_columns_and_output_file() {
+    let dir = std::env::temp_dir().join(format!("routh-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("beanie.csv");
+    let path = model("chaplygin_beanie_heading_control");
+    let (code, out, err) = routh(&[
+        "simulate",
+        &path,
+        "--t-end",
+        "2",
+        "--samples",
+        "5",
+        "--param",
+        "k=2",
+        "--init",
+        "phi=pi/8",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("wrote 5 rows"), "{out}");
+    let (header, rows) = csv(&std::fs::read_to_string(&file).unwrap());
+    assert_eq!(
+        header,
+        [
+            "t",
+            "x",
+            "y",
+            "theta",
+            "phi",
+            "x'",
+            "y'",
+            "theta'",
+            "phi'",
+            "p_1",
+            "p_2",
+            "energy",
+            "momentum_x",
+            "momentum_y",
+            "angular_momentum",
+            "Lambda"
+        ]
+    );
+    assert!((rows[0][4] - std::f64::consts::PI / 8.0).abs() < 1e-15);
+    // phi'' = k theta with theta = 0 and phi' = 0 at rest: nothing moves.
+    assert!(rows.iter().all(|r| r[1] == 0.0 && r[8] == 0.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn simulate_errors_name_the_setting() {
+    let beanie = model("beanie");
+    let chaplygin = model("chaplygin_beanie");
+    for (args, expected) in [
+        (
+            vec!["--param", "mass=2"],
+            "no parameter `mass` (its parameters: m, l, J_B, J_J)",
+        ),
+        (vec!["--param", "m"], "`m` is not of the form NAME=VALUE"),
+        (vec!["--param", "m=abc"], "`abc` is not a finite number"),
+        (
+            vec!["--init", "psi=1"],
+            "`psi` is not a coordinate of the model (its coordinates: x, y, theta, phi)",
+        ),
+        (
+            vec!["--input", "theta'=1"],
+            "`theta` is not a shape coordinate",
+        ),
+        (vec!["--input", "phi=1"], "write `phi'=EXPR` (velocity)"),
+        (vec!["--input", "phi'=1 + q"], "unknown name `q`"),
+        (
+            vec!["--input", "phi'=1", "--init", "phi'=2"],
+            "`phi` is driven in velocity",
+        ),
+        (vec!["--solver", "euler"], "unknown solver `euler`"),
+        (
+            vec!["--t-end", "-1"],
+            "must be finite and after the start time",
+        ),
+        (
+            vec!["--input", "phi''=1/(t - 1)"],
+            "step size underflow at t = 0.99",
+        ),
+    ] {
+        let mut a = vec!["simulate", beanie.as_str()];
+        a.extend(args.iter().copied());
+        let (code, out, err) = routh(&a);
+        assert_eq!(code, 2, "{args:?}: {out}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+    }
+    let (code, _, err) = routh(&["simulate", &chaplygin, "--init", "y'=1"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("violate constraint 1 (x'*sin(theta) - y'*cos(theta) = 0)"),
+        "{err}"
+    );
+}

@@ -64,6 +64,50 @@ enum Command {
         #[arg(long)]
         ops: bool,
     },
+    /// Simulate a model file: integrate its reduced equations and write the
+    /// trajectory as CSV (t, coordinates, velocities, momenta, outputs).
+    Simulate {
+        /// The model file, e.g. `models/chaplygin_beanie_heading_control.model`.
+        model: std::path::PathBuf,
+        /// End time.
+        #[arg(
+            long,
+            default_value_t = 10.0,
+            value_name = "T",
+            allow_negative_numbers = true
+        )]
+        t_end: f64,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// An initial coordinate `NAME=VALUE` or velocity `NAME'=VALUE`
+        /// (repeatable; unset ones are zero).
+        #[arg(long = "init", value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        init: Vec<String>,
+        /// A shape drive: `NAME'=EXPR` (velocity), `NAME''=EXPR`
+        /// (acceleration) or `tau_NAME=EXPR` (torque), in t, the
+        /// coordinates, their velocities and the parameters (repeatable).
+        #[arg(long = "input", value_name = "DRIVE", allow_hyphen_values = true)]
+        inputs: Vec<String>,
+        /// The solver: rk4 (fixed step), dopri5 (adaptive), rodas4 (stiff).
+        #[arg(long, default_value = "dopri5")]
+        solver: String,
+        /// Relative tolerance of the adaptive solvers.
+        #[arg(long, default_value_t = 1e-8)]
+        rtol: f64,
+        /// Absolute tolerance of the adaptive solvers.
+        #[arg(long, default_value_t = 1e-10)]
+        atol: f64,
+        /// RK4's step (default: a thousandth of the time span).
+        #[arg(long)]
+        step: Option<f64>,
+        /// Number of samples from 0 to the end time.
+        #[arg(long, default_value_t = 201)]
+        samples: usize,
+        /// Write the CSV here instead of to standard output.
+        #[arg(long, value_name = "FILE.csv")]
+        out: Option<std::path::PathBuf>,
+    },
     /// Parse and check a model file; print what it declares.
     Check {
         /// The model files, e.g. `models/chaplygin_beanie.model` or `models/*.model`.
@@ -195,6 +239,35 @@ fn run(cli: Cli) -> Result<String, String> {
             );
             Ok(header + routh_engine::codegen::format(&g.tokens).trim_end())
         }
+        Command::Simulate {
+            model,
+            t_end,
+            params,
+            init,
+            inputs,
+            solver,
+            rtol,
+            atol,
+            step,
+            samples,
+            out,
+        } => simulate(
+            &model,
+            routh_engine::simulate::command::Request {
+                params,
+                init,
+                inputs,
+                t_end,
+                samples,
+                options: routh_engine::simulate::Options {
+                    method: routh_engine::simulate::command::method(&solver, step, t_end)?,
+                    rtol,
+                    atol,
+                    ..Default::default()
+                },
+            },
+            out.as_deref(),
+        ),
         Command::Check { models } => {
             // Every file is checked; the problems of all of them are shown.
             let mut out = Vec::new();
@@ -222,6 +295,78 @@ fn run(cli: Cli) -> Result<String, String> {
             let d = cas.diff(e, &x);
             let s = cas.simplify(d).map_err(|e| format!("error: {e}"))?;
             render(&cas, s, format)
+        }
+    }
+}
+
+/// `routh simulate`: the CSV goes to `out` (then a summary is printed) or
+/// is the output; a progress bar shows on a terminal.
+fn simulate(
+    model: &std::path::Path,
+    request: routh_engine::simulate::command::Request,
+    out: Option<&std::path::Path>,
+) -> Result<String, String> {
+    use std::io::{IsTerminal, Write};
+    let start = std::time::Instant::now();
+    let t_end = request.t_end;
+    let tty = std::io::stderr().is_terminal();
+    let mut last = start;
+    let mut shown = false;
+    let progress = |t: f64| {
+        // After half a second, at most ten updates a second.
+        if !tty || last.elapsed().as_millis() < 100 || start.elapsed().as_millis() < 500 {
+            return;
+        }
+        last = std::time::Instant::now();
+        shown = true;
+        let frac = (t / t_end).clamp(0.0, 1.0);
+        let filled = (frac * 30.0) as usize;
+        let mut e = std::io::stderr().lock();
+        let _ = write!(
+            e,
+            "\r[{}{}] {:3.0}%  t = {t:.4}",
+            "#".repeat(filled),
+            " ".repeat(30 - filled),
+            frac * 100.0
+        );
+        let _ = e.flush();
+    };
+    let result = routh_engine::simulate::command::simulate(model, &request, progress);
+    if tty {
+        // Clear the bar (it is only drawn on a terminal).
+        eprint!("\r{:60}\r", "");
+    }
+    let outcome = result?;
+    for u in &outcome.zero_inputs {
+        eprintln!("note: input {u} not given (--input): held at 0");
+    }
+    let traj = &outcome.trajectory;
+    let csv = traj.to_csv();
+    let s = &traj.stats;
+    let summary = format!(
+        "simulated {} to t = {}{}: {} steps ({} rejected), {} right-hand sides, {} Jacobians, in {:.1} ms",
+        outcome.model.name,
+        traj.last().map_or(0.0, |r| r[0]),
+        traj.stopped.map_or(String::new(), |t| format!(" (stopped at {t})")),
+        s.steps,
+        s.rejected,
+        s.rhs_evals,
+        s.jacobian_evals,
+        start.elapsed().as_secs_f64() * 1e3
+    );
+    match out {
+        Some(path) => {
+            std::fs::write(path, csv)
+                .map_err(|e| format!("error: cannot write `{}`: {e}", path.display()))?;
+            Ok(format!(
+                "{summary}\nwrote {} rows to {}",
+                traj.rows.len(),
+                path.display()
+            ))
+        }
+        None => {
+            eprintln!("{summary}");
+            Ok(csv.trim_end().to_string())
         }
     }
 }

@@ -94,5 +94,8 @@ fn square_free_certificate_and_decomposition() {
     assert!(sf[1].0 == a.primitive() || sf[1].0 == a.primitive().neg());
     let z2a = z.mul(&z, &b).unwrap().mul(&a, &b).unwrap();
     assert!(!certified_square_free(&z2a));
-    assert!(square_free(&z2a, &b).unwrap().iter().any(|(f, k)| *k == 2 && (f == &z || f == &z.neg())));
+    assert!(square_free(&z2a, &b)
+        .unwrap()
+        .iter()
+        .any(|(f, k)| *k == 2 && (f == &z || f == &z.neg())));
 }
