@@ -327,3 +327,31 @@ fn stiff_solver_cost_is_flat_as_damping_becomes_a_constraint() {
         assert!(n <= 2 * base, "m/C = {}: {n} steps against {base}", 1.0 / c);
     }
 }
+
+#[test]
+fn stopping_conditions_and_sample_times() {
+    // Rolling straight at unit speed, the joint locked: x = t exactly.
+    let c = ChaplyginBeanie::default();
+    let q = SVector::zeros();
+    let v = SVector::from([1.0, 0.0, 0.0, 0.0]);
+    let t = Simulation::new(&c)
+        .times(vec![0.0, 0.25, 0.5, 1.5, 3.0])
+        .t_end(3.0)
+        .run_from(&q, &v)
+        .unwrap();
+    assert_eq!(t.t(), [0.0, 0.25, 0.5, 1.5, 3.0]);
+    for r in &t.rows {
+        assert!((r[1] - r[0]).abs() < 1e-12, "x = t: {r:?}");
+    }
+    let t = Simulation::new(&c)
+        .t_end(3.0)
+        .samples(31)
+        .stop_when(|_, x| x[0] > 1.0)
+        .run_from(&q, &v)
+        .unwrap();
+    // Located inside the one long step the solver takes.
+    let stop = t.stopped.expect("x passes 1");
+    assert!((stop - 1.0).abs() < 1e-9, "{stop}");
+    assert_eq!(t.rows.len(), 12);
+    assert_eq!(t.last().unwrap()[0], stop);
+}

@@ -24,6 +24,21 @@
 //! let dx = beanie.rhs(0.0, &x, &u);
 //! assert_eq!(ChaplyginBeanie::STATE, ["x", "y", "theta", "p_1", "p_2", "phi"]);
 //! assert_eq!(dx[5], 1.0); // phi' = u_phi
+//!
+//! // Simulate: rolling forward at unit speed, the joint waving as
+//! // phi' = cos 2t, for 20 time units.
+//! use routh::simulate::Simulation;
+//! let q = SVector::<f64, 4>::zeros(); // x, y, theta, phi
+//! let v = SVector::<f64, 4>::from([1.0, 0.0, 0.0, 0.0]); // their velocities
+//! let run = Simulation::new(&beanie)
+//!     .input(|t| SVector::from([(2.0 * t).cos()]))
+//!     .t_end(20.0)
+//!     .run_from(&q, &v)
+//!     .expect("the initial velocities satisfy the constraint");
+//! let x = run.column("x").unwrap();
+//! assert!(x[x.len() - 1] > 1.0);
+//! let csv = run.to_csv(); // t, x, y, theta, phi, x', …, p_1, p_2
+//! assert!(csv.starts_with("t,x,y,theta,phi,x',y',theta',phi',p_1,p_2"));
 //! ```
 //!
 //! The model path is relative to the crate's directory.

@@ -240,9 +240,112 @@ where
     S: System,
     F: FnMut(f64, &[f64]) -> Control,
 {
-    let Some(&t_end) = times.last() else {
+    validate_times(t0, times)?;
+    drive(sys, t0, x0, times, opts, &mut observer, None)
+}
+
+/// [`solve_with`], also stopping at the first time `event(t, x)` holds.
+///
+/// The event is tested at the end of every accepted step; when it holds
+/// there, its first time within the step is found by bisection on the
+/// dense output (to about 1e-13 of the step), the solution's samples end
+/// with the state at that time, and [`Solution::stopped`] is that time. A
+/// condition that holds only briefly inside one step may be missed: limit
+/// [`Options::max_step`] when that matters.
+pub fn solve_until<S, F, E>(
+    sys: &mut S,
+    t0: f64,
+    x0: &[f64],
+    times: &[f64],
+    opts: &Options,
+    mut observer: F,
+    mut event: E,
+) -> Result<Solution, SolveError>
+where
+    S: System,
+    F: FnMut(f64, &[f64]) -> Control,
+    E: FnMut(f64, &[f64]) -> bool,
+{
+    validate_times(t0, times)?;
+    drive(sys, t0, x0, times, opts, &mut observer, Some(&mut event))
+}
+
+type Event<'e> = &'e mut dyn FnMut(f64, &[f64]) -> bool;
+
+fn drive<S: System>(
+    sys: &mut S,
+    t0: f64,
+    x0: &[f64],
+    times: &[f64],
+    opts: &Options,
+    observer: &mut dyn FnMut(f64, &[f64]) -> Control,
+    mut event: Option<Event<'_>>,
+) -> Result<Solution, SolveError> {
+    let t_end = *times.last().expect("validated");
+    let n = x0.len();
+    let mut stepper = Stepper::new(sys, t0, x0, t_end, opts)?;
+    let mut out_t = Vec::with_capacity(times.len());
+    let mut out_x = Vec::with_capacity(times.len());
+    let mut stop = None;
+    let mut x = vec![0.0; n];
+    loop {
+        // The samples up to the step's end (or the event).
+        let until = stop.unwrap_or(stepper.t());
+        while out_t.len() < times.len() && times[out_t.len()] <= until {
+            let t = times[out_t.len()];
+            stepper.interpolate(t, &mut x);
+            out_t.push(t);
+            out_x.push(x.clone());
+        }
+        if let Some(ts) = stop {
+            if out_t.last() != Some(&ts) {
+                stepper.interpolate(ts, &mut x);
+                out_t.push(ts);
+                out_x.push(x.clone());
+            }
+            break;
+        }
+        if out_t.len() == times.len() {
+            break;
+        }
+        stepper.step()?;
+        if let Some(ev) = event.as_mut() {
+            if ev(stepper.t(), stepper.x()) {
+                // Bisect [previous_t, t] for the first time it holds.
+                let (mut lo, mut hi) = (stepper.previous_t(), stepper.t());
+                for _ in 0..60 {
+                    if hi - lo <= 1e-13 * (hi - stepper.previous_t()).max(f64::MIN_POSITIVE) {
+                        break;
+                    }
+                    let mid = 0.5 * (lo + hi);
+                    stepper.interpolate(mid, &mut x);
+                    if ev(mid, &x) {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                stop = Some(hi);
+                continue;
+            }
+        }
+        if observer(stepper.t(), stepper.x()) == Control::Stop {
+            stop = Some(stepper.t());
+        }
+    }
+    Ok(Solution {
+        t: out_t,
+        x: out_x,
+        stats: *stepper.stats(),
+        stopped: stop,
+    })
+}
+
+/// Output times: finite, strictly increasing, none before `t0`.
+fn validate_times(t0: f64, times: &[f64]) -> Result<(), SolveError> {
+    if times.is_empty() {
         return Err(SolveError::BadInput("no output times".into()));
-    };
+    }
     if let Some(bad) = times.iter().find(|t| !t.is_finite()) {
         return Err(SolveError::BadInput(format!(
             "output time {bad} is not finite"
@@ -260,31 +363,7 @@ where
             w[0], w[1]
         )));
     }
-    let n = x0.len();
-    let mut stepper = Stepper::new(sys, t0, x0, t_end, opts)?;
-    let mut out_t = Vec::with_capacity(times.len());
-    let mut out_x = Vec::with_capacity(times.len());
-    let mut stop = false;
-    loop {
-        while out_t.len() < times.len() && times[out_t.len()] <= stepper.t() {
-            let t = times[out_t.len()];
-            let mut x = vec![0.0; n];
-            stepper.interpolate(t, &mut x);
-            out_t.push(t);
-            out_x.push(x);
-        }
-        if stop || out_t.len() == times.len() {
-            break;
-        }
-        stepper.step()?;
-        stop = observer(stepper.t(), stepper.x()) == Control::Stop;
-    }
-    Ok(Solution {
-        t: out_t,
-        x: out_x,
-        stats: *stepper.stats(),
-        stopped: stop.then(|| stepper.t()),
-    })
+    Ok(())
 }
 
 /// The Dormand–Prince 5(4) tableau (Hairer, Nørsett & Wanner I, Table
@@ -1679,6 +1758,33 @@ mod tests {
     }
 
     #[test]
+    fn events_are_located_within_the_step() {
+        // cos t first falls below 0 at π/2, inside a long step.
+        let times: Vec<f64> = (0..=10).map(|i| i as f64).collect();
+        for method in [Method::Dopri5, Method::Rodas4, Method::Rk4 { step: 0.01 }] {
+            let opts = Options {
+                method,
+                ..Options::default()
+            };
+            let sol = solve_until(
+                &mut oscillator(),
+                0.0,
+                &[1.0, 0.0],
+                &times,
+                &opts,
+                |_, _| Control::Continue,
+                |_, x| x[0] < 0.0,
+            )
+            .unwrap();
+            let stop = sol.stopped.expect("cos t changes sign");
+            let half_pi = std::f64::consts::FRAC_PI_2;
+            assert!((stop - half_pi).abs() < 1e-7, "{method:?}: {stop}");
+            assert_eq!(sol.t, [0.0, 1.0, stop]);
+            assert!(sol.x[2][0].abs() < 1e-7);
+        }
+    }
+
+    #[test]
     fn the_observer_can_stop_the_integration() {
         let times: Vec<f64> = (0..=100).map(|i| 0.1 * i as f64).collect();
         let mut calls = 0;
@@ -1707,8 +1813,9 @@ mod tests {
         // The first step ending past the zero of cos t at π/2.
         let half_pi = std::f64::consts::FRAC_PI_2;
         assert!(stop > half_pi && stop < half_pi + 0.5, "{stop}");
-        assert_eq!(sol.t.len(), times.iter().filter(|&&t| t <= stop).count());
-        assert!(sol.t.iter().all(|&t| t <= stop));
+        // The samples before the stop, then the state at it.
+        assert_eq!(sol.t.len(), times.iter().filter(|&&t| t < stop).count() + 1);
+        assert_eq!(sol.t.last(), Some(&stop));
         for (t, x) in sol.t.iter().zip(&sol.x) {
             assert!((x[0] - t.cos()).abs() < 1e-8, "{t}: {x:?}");
         }

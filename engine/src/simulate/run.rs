@@ -187,8 +187,9 @@ impl<'m, M: Reduced> Simulation<'m, M> {
         self
     }
 
-    /// Stops the integration after the first step where `stop(t, state)`
-    /// holds; the trajectory ends with the samples before it.
+    /// Stops the integration when `stop(t, state)` first holds (located
+    /// within the step by bisection on the dense output); the trajectory
+    /// ends with the samples before that time and the state at it.
     pub fn stop_when(mut self, stop: impl FnMut(f64, &[f64]) -> bool + 'm) -> Self {
         self.stop = Some(Box::new(stop));
         self
@@ -313,23 +314,35 @@ impl<'m, M: Reduced> Simulation<'m, M> {
                 jacobian,
                 failure: None,
             };
-            let r = ode::solve_with(
-                &mut sys,
-                self.t0,
-                x0.as_slice(),
-                &times,
-                &self.options,
-                |t, x| {
-                    if let Some(p) = progress.as_mut() {
-                        p(t);
-                    }
-                    if stop.as_mut().is_some_and(|s| s(t, x)) {
-                        Control::Stop
-                    } else {
+            let r = match stop.as_mut() {
+                Some(rule) => ode::solve_until(
+                    &mut sys,
+                    self.t0,
+                    x0.as_slice(),
+                    &times,
+                    &self.options,
+                    |t, _| {
+                        if let Some(p) = progress.as_mut() {
+                            p(t);
+                        }
                         Control::Continue
-                    }
-                },
-            );
+                    },
+                    |t, x| rule(t, x),
+                ),
+                None => ode::solve_with(
+                    &mut sys,
+                    self.t0,
+                    x0.as_slice(),
+                    &times,
+                    &self.options,
+                    |t, _| {
+                        if let Some(p) = progress.as_mut() {
+                            p(t);
+                        }
+                        Control::Continue
+                    },
+                ),
+            };
             match r {
                 Ok(sol) => sol,
                 Err(e) => {
