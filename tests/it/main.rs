@@ -12,3 +12,4 @@ mod model_fuzz;
 mod models;
 mod parser_fuzz;
 mod reference;
+mod unreduced;

@@ -3,6 +3,7 @@
 
 pub mod ode;
 mod run;
+pub mod unreduced;
 
 pub use ode::{Method, Options, SolveError, Stats};
 pub use run::{SimError, Simulation, Trajectory};
