@@ -32,6 +32,7 @@ pub mod interpret;
 pub mod mechanics;
 pub mod model;
 pub mod reduced;
+pub mod reproduce;
 pub mod simulate;
 pub mod syntax;
 
