@@ -71,6 +71,9 @@ pub struct Cas {
     /// Texts of printed subexpressions, for [`Cas::present`]'s length
     /// comparisons.
     pub(crate) text_memo: print::TextMemo,
+    /// Expressions as fractions over trigonometric-free denominators
+    /// ([`Cas::trig_fraction_form`]).
+    pub(crate) fraction_cache: rustc_hash::FxHashMap<ExprId, (poly::Poly, poly::Poly)>,
     pub(crate) budget: Budget,
     /// Nesting of normal-form computations; the work budget restarts at 0.
     pub(crate) nf_depth: u32,
@@ -122,6 +125,13 @@ impl Cas {
         // energies, mass matrices) have their canonical form directly in the
         // free ring, reduced by sin² = 1 − cos²: no tan(a/2) fractions.
         if let Some(out) = self.trig_polynomial_form(e) {
+            self.simplify_cache.insert(e, out);
+            self.simplify_cache.insert(out, out);
+            return Ok(out);
+        }
+        // A trigonometric polynomial over a polynomial free of them: the
+        // same canonical form without the half-angle detour.
+        if let Some(out) = self.trig_fraction_form(e) {
             self.simplify_cache.insert(e, out);
             self.simplify_cache.insert(out, out);
             return Ok(out);

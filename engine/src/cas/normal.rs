@@ -1264,6 +1264,76 @@ impl Cas {
         Some(out)
     }
 
+    /// The canonical form of `N / D` for a trigonometric polynomial `N` and
+    /// a polynomial `D` free of trigonometric functions (a product with
+    /// negative integer powers of such polynomials): the rhs of mechanical
+    /// equations, divided by inertias. `None` outside that class.
+    ///
+    /// It is the expression the half-angle path gives (tested against it):
+    /// a common factor of `N` and `D` is free of trigonometric functions,
+    /// and a trigonometric-free polynomial divides `N` modulo
+    /// `sin² + cos² = 1` only if it divides its reduced form in the free
+    /// ring, so `g = gcd(N, D)` there is the whole cancellation. The
+    /// half-angle normal form's denominator is `D/g` made primitive with a
+    /// positive leading coefficient, and converting back gives `N/g` over
+    /// it with the same scale; the rest is [`Cas::rf_to_expr`]'s
+    /// presentation.
+    pub(crate) fn trig_fraction_form(&mut self, e: ExprId) -> Option<ExprId> {
+        if !self.denominators_free_of_functions(e) {
+            return None;
+        }
+        let mut memo = std::mem::take(&mut self.fraction_cache);
+        let f = self.fraction_rec(e, &mut memo);
+        self.fraction_cache = memo;
+        let (mut p, den) = f?;
+        if den.as_constant().is_some() {
+            return None;
+        }
+        let bud = self.budget.clone();
+        let mut sines: Vec<(Var, Var)> = Vec::new();
+        for v in p.vars() {
+            match self.gens[v as usize].kind {
+                GenKind::Sin { cos } => sines.push((v, cos)),
+                GenKind::Cos | GenKind::Atom => {}
+                _ => return None,
+            }
+            if p.degree(v) as u64 > MAX_TRIG_DEGREE / 2 {
+                return None;
+            }
+        }
+        for (sv, c) in sines {
+            p = reduce_squares(&p, sv, c, &bud)?;
+        }
+        if p.is_zero() {
+            return Some(self.arena.zero());
+        }
+        let g = gcd(&p, &den, &bud).ok()?;
+        let mut num = p.div_exact(&g, &bud).ok()??;
+        let mut den = den.div_exact(&g, &bud).ok()??;
+        // The normal form's scale: a primitive denominator, positive lead.
+        let mut c = den.rational_content();
+        if den.terms()[0].1.is_negative() {
+            c = -c;
+        }
+        let inv = c.recip();
+        num = num.scale(&inv);
+        den = den.scale(&inv);
+        let trig = (num.clone(), den.clone());
+        if self.prefer_negated(&den, true) {
+            num = num.neg();
+            den = den.neg();
+        }
+        let ne = self.factored_expr(&num, false);
+        let out = if den.is_one() {
+            ne
+        } else {
+            let de = self.factored_expr(&den, true);
+            self.arena.div(ne, de)
+        };
+        self.trig_cache.entry(out).or_insert(trig);
+        Some(out)
+    }
+
     /// The other reduction of a trigonometric polynomial: `cos² a = 1 −
     /// sin² a` (each cosine to the first power at most). Not canonical;
     /// code generation evaluates whichever form is cheaper. `None` outside
@@ -1298,6 +1368,89 @@ impl Cas {
             changed = true;
         }
         changed.then(|| self.poly_to_expr(&p))
+    }
+
+    /// Whether no negative power in `e` has a function (a sine, say) in
+    /// its base: a cheap test before [`Cas::trig_fraction_form`]'s work.
+    fn denominators_free_of_functions(&self, e: ExprId) -> bool {
+        let a = &self.arena;
+        let mut seen = rustc_hash::FxHashSet::default();
+        let mut stack = vec![(e, false)];
+        while let Some((x, under_den)) = stack.pop() {
+            if !seen.insert((x, under_den)) {
+                continue;
+            }
+            match a.node(x) {
+                Node::Func(..) if under_den => return false,
+                Node::Func(..) | Node::Num(_) | Node::Sym(_) | Node::Pi => {}
+                Node::Add(xs) | Node::Mul(xs) => stack.extend(xs.iter().map(|&y| (y, under_den))),
+                Node::Pow(b, k) => {
+                    let neg = a.as_num(*k).is_some_and(|q| q.is_negative());
+                    stack.push((*b, under_den || neg));
+                }
+            }
+        }
+        true
+    }
+
+    /// `e` as `N / D` over the free ring, with `D` free of trigonometric
+    /// functions (only atoms), or `None`.
+    fn fraction_rec(
+        &mut self,
+        e: ExprId,
+        memo: &mut rustc_hash::FxHashMap<ExprId, (Poly, Poly)>,
+    ) -> Option<(Poly, Poly)> {
+        if let Some(f) = memo.get(&e) {
+            return Some(f.clone());
+        }
+        let bud = self.budget.clone();
+        let out = match self.arena.node(e).clone() {
+            Node::Add(xs) => {
+                let mut acc = (Poly::zero(), Poly::one());
+                for x in xs.iter() {
+                    let (n, d) = self.fraction_rec(*x, memo)?;
+                    if d == acc.1 {
+                        acc.0 = acc.0.add(&n);
+                        continue;
+                    }
+                    let l = lcm(&acc.1, &d, &bud).ok()?;
+                    let fa = l.div_exact(&acc.1, &bud).ok()??;
+                    let fd = l.div_exact(&d, &bud).ok()??;
+                    acc = (acc.0.mul(&fa, &bud).ok()?.add(&n.mul(&fd, &bud).ok()?), l);
+                }
+                acc
+            }
+            Node::Mul(xs) => {
+                let mut acc = (Poly::one(), Poly::one());
+                for x in xs.iter() {
+                    let (n, d) = self.fraction_rec(*x, memo)?;
+                    acc = (acc.0.mul(&n, &bud).ok()?, acc.1.mul(&d, &bud).ok()?);
+                }
+                acc
+            }
+            Node::Pow(b, k) => match self.arena.as_num(k).and_then(|q| q.small()) {
+                Some((k, 1)) if k != 0 => {
+                    let (n, d) = self.fraction_rec(b, memo)?;
+                    let k_abs = k.unsigned_abs() as u32;
+                    if k > 0 {
+                        (n.pow(k_abs, &bud).ok()?, d.pow(k_abs, &bud).ok()?)
+                    } else {
+                        let atoms_only = n
+                            .vars()
+                            .into_iter()
+                            .all(|v| matches!(self.gens[v as usize].kind, GenKind::Atom));
+                        if !atoms_only || n.is_zero() {
+                            return None;
+                        }
+                        (d.pow(k_abs, &bud).ok()?, n.pow(k_abs, &bud).ok()?)
+                    }
+                }
+                _ => (self.free_poly(e)?, Poly::one()),
+            },
+            _ => (self.free_poly(e)?, Poly::one()),
+        };
+        memo.insert(e, out.clone());
+        Some(out)
     }
 
     pub(crate) fn free_poly(&mut self, e: ExprId) -> Option<Poly> {

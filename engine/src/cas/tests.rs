@@ -509,3 +509,69 @@ fn memoised_text_lengths_match_the_printer() {
         }
     }
 }
+
+/// Trigonometric polynomials over trigonometric-free polynomials take a
+/// path of their own to exactly the half-angle form (and presentation).
+#[test]
+fn trig_fractions_take_the_free_ring_path_to_the_same_form() {
+    let trig = [
+        "x",
+        "m",
+        "sin(a)",
+        "cos(a)",
+        "sin(b)",
+        "cos(b)",
+        "2",
+        "-1/3",
+        "sin(a + b)",
+        "cos(2*a)",
+    ];
+    let plain = ["m", "J", "l", "x", "2", "-3", "1/2"];
+    let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = |n: usize| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % n as u64) as usize
+    };
+    let mut fast_paths = 0;
+    for _ in 0..300 {
+        let sum = |atoms: &[&str], next: &mut dyn FnMut(usize) -> usize| {
+            let mut terms = Vec::new();
+            for _ in 0..1 + next(3) {
+                let f: Vec<String> = (0..1 + next(3))
+                    .map(|_| atoms[next(atoms.len())].to_string())
+                    .collect();
+                terms.push(f.join("*"));
+            }
+            terms.join(" + ")
+        };
+        let common = sum(&plain, &mut next);
+        let num = sum(&trig, &mut next);
+        let den = sum(&plain, &mut next);
+        let k = 1 + next(2);
+        let num2 = sum(&trig, &mut next);
+        let src = match next(7) {
+            5 => format!("cos(b)*(({num})/({den}) - x/({common}))*({num2}) + m"),
+            6 => format!("(({num})/({den}))^2 - ({num2})/(({den})*({common}))"),
+            0 => format!("({num})*({common})/(({den})^{k}*({common}))"),
+            1 => format!("({num})/(({den})*({common}))"),
+            2 => format!("({num})/({den}) + ({num2})/({common}) - x"),
+            3 => format!("({num})/(({den})*({common})) - ({num2})*({den})/({common})"),
+            _ => format!("-({num})*({den})/({common})^{k}"),
+        };
+        let mut fast = Cas::new();
+        let e = parse_expr(&mut fast, &src).unwrap();
+        let Ok(f) = fast.simplify(e) else { continue };
+        if fast.trig_fraction_form(e).is_some() {
+            fast_paths += 1;
+        }
+        let mut slow = Cas::new();
+        let e2 = parse_expr(&mut slow, &src).unwrap();
+        let s = slow.simplify_half_angle(e2).unwrap();
+        assert_eq!(fast.to_text(f), slow.to_text(s), "{src}");
+        let (pf, ps) = (fast.present(f).unwrap(), slow.present(s).unwrap());
+        assert_eq!(fast.to_text(pf), slow.to_text(ps), "presented: {src}");
+    }
+    assert!(fast_paths > 100, "{fast_paths}");
+}
