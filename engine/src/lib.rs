@@ -25,12 +25,15 @@
 
 #![warn(missing_docs, rust_2018_idioms, unused_qualifications)]
 
+pub mod analysis;
 pub mod cas;
 pub mod codegen;
 pub mod diag;
 pub mod interpret;
 pub mod mechanics;
 pub mod model;
+#[cfg(feature = "plot")]
+pub mod plot;
 pub mod reduced;
 pub mod reproduce;
 pub mod simulate;

@@ -420,3 +420,187 @@ fn simulate_errors_name_the_setting() {
         "{err}"
     );
 }
+
+#[test]
+fn curvature_writes_heat_maps_and_the_grid() {
+    let dir = std::env::temp_dir().join(format!("routh-curv-{}", std::process::id()));
+    let stem = dir.join("swimmer");
+    let path = model("three_link_swimmer");
+    let (code, out, err) = routh(&[
+        "curvature",
+        &path,
+        "--grid",
+        "21",
+        "--gait",
+        "0,0,0.3",
+        "--out",
+        stem.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("peak at (phi = 0.000000, beta = 0.000000): 2.666667e0"),
+        "{out}"
+    );
+    for ext in ["png", "svg", "csv"] {
+        let f = stem.with_extension(ext);
+        assert!(
+            std::fs::metadata(&f)
+                .map(|m| m.len() > 100)
+                .unwrap_or(false),
+            "{}",
+            f.display()
+        );
+    }
+    let csv = std::fs::read_to_string(stem.with_extension("csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 21 * 21);
+    // Errors name the setting.
+    for (args, expected) in [
+        (
+            vec!["--shape", "phi,psi"],
+            "`psi` is not a shape coordinate",
+        ),
+        (vec!["--connection", "magic"], "unknown connection `magic`"),
+        (vec!["--range-i", "1"], "not of the form LO:HI"),
+        (vec!["--connection", "stokes"], "has no"),
+    ] {
+        let mut a = vec!["curvature", path.as_str(), "--out", stem.to_str().unwrap()];
+        a.extend(args.iter().copied());
+        let (code, _, err) = routh(&a);
+        assert_eq!(code, 2, "{args:?}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn gait_reports_exact_displacement_area_rule_and_series() {
+    let path = model("three_link_swimmer");
+    let (code, out, err) = routh(&[
+        "gait",
+        &path,
+        "--circle",
+        "0,0,0.5",
+        "--omega",
+        "3.141592653589793",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("net g(T) - g(0) (spatial)          (-1.171318656e0)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("area rule -int(DA)                 (-1.171318656e0)"),
+        "{out}"
+    );
+    // Reversed: the other way.
+    let (_, out, _) = routh(&["gait", &path, "--circle", "0,0,0.5", "--clockwise"]);
+    assert!(out.contains("(+1.171318656e0)"), "{out}");
+    // SE(2), a sum of sinusoids on the kinematic car.
+    let car = model("kinematic_car");
+    let (code, out, err) = routh(&[
+        "gait",
+        &car,
+        "--sinusoid",
+        "phi:0.3",
+        "--sinusoid",
+        "nu:0.5:1:1.5707963267948966",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("series exp(O1 + O2)"), "{out}");
+    for (args, expected) in [
+        (vec!["--omega", "1"], "give exactly one gait"),
+        (vec!["--circle", "0,0"], "3 numbers expected, 2 given"),
+        (
+            vec!["--sinusoid", "psi:1"],
+            "`psi` is not a shape coordinate",
+        ),
+        (
+            vec!["--circle", "0,0,1", "--omega", "-1"],
+            "must be a positive frequency",
+        ),
+    ] {
+        let mut a = vec!["gait", path.as_str()];
+        a.extend(args.iter().copied());
+        let (code, _, err) = routh(&a);
+        assert_eq!(code, 2, "{args:?}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn controllability_of_the_kinematic_car() {
+    let (code, out, err) = routh(&["controllability", &model("kinematic_car")]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("LARC (Chow): yes (rank 5 at level 4)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("fiber controllable (𝔤 = 𝔥_1 + 𝔥_2 + …, Theorem 4.2.2): yes"),
+        "{out}"
+    );
+    // At a singular steering angle the rank at the point is lost.
+    let (code, out, _) = routh(&[
+        "controllability",
+        &model("kinematic_car"),
+        "--at",
+        "phi=1.5707963267948966",
+    ]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("singular") || out.contains("Singular"),
+        "{out}"
+    );
+}
+
+#[test]
+fn reproduce_writes_every_chapter_with_its_numbers() {
+    let dir = std::env::temp_dir().join(format!("routh-repro-{}", std::process::id()));
+    let (code, out, err) = routh(&["reproduce", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("wrote"), "{out}");
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for c in [3, 4, 5, 6, 8] {
+        assert!(report.contains(&format!("## Chapter {c}:")), "chapter {c}");
+        assert!(dir.join(format!("chapter{c}/report.md")).is_file());
+    }
+    // Every embedded figure exists, as PNG and SVG.
+    for line in report.lines().filter(|l| l.starts_with("![")) {
+        let file = line.split("](").nth(1).unwrap().trim_end_matches(')');
+        let png = dir.join(file);
+        assert!(png.is_file(), "{}", png.display());
+        assert!(png.with_extension("svg").is_file(), "{}", png.display());
+    }
+    // The numbers behind the figures: Chapter 3's slopes, Chapter 6's gaits
+    // (the small gait farther, the other way), Table 5's first block.
+    assert!(
+        report.contains("gives slopes 1.000 (Case A), 0.999 (Case B), 0.999 (Case C)"),
+        "{report}"
+    );
+    let (_, gaits) = csv(&std::fs::read_to_string(dir.join("chapter6/gaits.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').skip(1).take(5).collect::<Vec<_>>().join(","))
+        .collect::<Vec<_>>()
+        .join("\n"));
+    let (big, small) = (gaits[0][4], gaits[1][4]);
+    assert!(
+        big > 0.0 && small < 0.0 && -small > 3.0 * big,
+        "{big} {small}"
+    );
+    let t5 = std::fs::read_to_string(dir.join("chapter8/table5.csv")).unwrap();
+    assert_eq!(
+        t5.lines()
+            .skip(1)
+            .take(9)
+            .filter(|l| l.ends_with(",yes"))
+            .count(),
+        9,
+        "{t5}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    // An unknown chapter is an error.
+    let (code, _, err) = routh(&["reproduce", "7", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(err.contains("no chapter 7"), "{err}");
+}

@@ -108,6 +108,112 @@ enum Command {
         #[arg(long, value_name = "FILE.csv")]
         out: Option<std::path::PathBuf>,
     },
+    /// The curvature DA of a model's connection over a box of shape space:
+    /// heat maps with contours (PNG and SVG, one panel per Lie-algebra
+    /// component) and the grid as CSV; prints the peaks.
+    Curvature {
+        /// The model file, e.g. `models/three_link_swimmer.model`.
+        model: std::path::PathBuf,
+        /// The connection: mechanical, stokes or nonholonomic (default: the
+        /// model's own, nonholonomic before mechanical before stokes).
+        #[arg(long)]
+        connection: Option<String>,
+        /// The two shape coordinates spanning the plane, `NAME,NAME`
+        /// (default the first two).
+        #[arg(long, value_name = "NAME,NAME")]
+        shape: Option<String>,
+        /// Grid points per side.
+        #[arg(long, default_value_t = 61)]
+        grid: usize,
+        /// The range of the first shape coordinate, `LO:HI` (default: a
+        /// quarter turn each way for angles, else ±1).
+        #[arg(long, value_name = "LO:HI", allow_hyphen_values = true)]
+        range_i: Option<String>,
+        /// The range of the second shape coordinate.
+        #[arg(long, value_name = "LO:HI", allow_hyphen_values = true)]
+        range_j: Option<String>,
+        /// Values of the other shape coordinates, `NAME=VALUE` (default 0).
+        #[arg(long, value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        at: Vec<String>,
+        /// Gaits to overlay: `CX,CY,R` (circle) or `CX,CY,A,B[,ROT]`
+        /// (ellipse) in the plane (repeatable).
+        #[arg(long = "gait", value_name = "SHAPE", allow_hyphen_values = true)]
+        gaits: Vec<String>,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// Where to write STEM.png, STEM.svg and STEM.csv (default:
+        /// `<model>_curvature`).
+        #[arg(long, value_name = "STEM")]
+        out: Option<std::path::PathBuf>,
+    },
+    /// Evaluate a periodic shape motion: its exact net displacement per
+    /// cycle along the connection, the area rule and the second-order
+    /// series (thesis Eq. 274), and their differences.
+    Gait {
+        /// The model file, e.g. `models/three_link_swimmer.model`.
+        model: std::path::PathBuf,
+        /// A circle `CX,CY,R` in the shape plane.
+        #[arg(long, value_name = "CX,CY,R", allow_hyphen_values = true)]
+        circle: Option<String>,
+        /// An ellipse `CX,CY,A,B[,ROT]` in the shape plane.
+        #[arg(long, value_name = "CX,CY,A,B[,ROT]", allow_hyphen_values = true)]
+        ellipse: Option<String>,
+        /// A term `NAME:AMPLITUDE[:HARMONIC[:PHASE]]` of a sum of
+        /// sinusoids, `r = mean + Σ a sin(kωt + phase)` (repeatable).
+        #[arg(long = "sinusoid", value_name = "TERM", allow_hyphen_values = true)]
+        sinusoids: Vec<String>,
+        /// The mean shape of a sum of sinusoids, `NAME=VALUE` (repeatable).
+        #[arg(long, value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        mean: Vec<String>,
+        /// The frequency ω in rad/s (the period is 2π/ω).
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        omega: f64,
+        /// Trace the circle or ellipse clockwise.
+        #[arg(long)]
+        clockwise: bool,
+        /// The plane of a circle or ellipse, `NAME,NAME`.
+        #[arg(long, value_name = "NAME,NAME")]
+        shape: Option<String>,
+        /// The connection: mechanical, stokes or nonholonomic.
+        #[arg(long)]
+        connection: Option<String>,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// Write the trajectory over one cycle as CSV here.
+        #[arg(long, value_name = "FILE.csv")]
+        out: Option<std::path::PathBuf>,
+        /// Draw the shape loop and the group motion to STEM.png/.svg.
+        #[arg(long, value_name = "STEM")]
+        plot: Option<std::path::PathBuf>,
+    },
+    /// Controllability: Lie bracket towers with their ranks, the 𝔥ₖ
+    /// subspaces and Theorem 4.2.2's verdicts for driftless models, the
+    /// accessibility rank and Lemma 4.2.1's test with drift.
+    Controllability {
+        /// The model file, e.g. `models/kinematic_car.model`.
+        model: std::path::PathBuf,
+        /// Deepest bracket level.
+        #[arg(long, default_value_t = 5)]
+        depth: usize,
+        /// The point of the pointwise ranks, `NAME=VALUE` (repeatable;
+        /// unset coordinates are 0).
+        #[arg(long, value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        at: Vec<String>,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+    },
+    /// Regenerate the thesis's figures and tables from the bundled models:
+    /// per chapter, PNG and SVG figures, CSV tables and a report.md.
+    Reproduce {
+        /// The chapters (3, 4, 5, 6, 8; default: all).
+        chapters: Vec<u32>,
+        /// Where to write them.
+        #[arg(long, default_value = "reproduction", value_name = "DIR")]
+        out: std::path::PathBuf,
+    },
     /// Parse and check a model file; print what it declares.
     Check {
         /// The model files, e.g. `models/chaplygin_beanie.model` or `models/*.model`.
@@ -268,6 +374,115 @@ fn run(cli: Cli) -> Result<String, String> {
             },
             out.as_deref(),
         ),
+        Command::Reproduce { chapters, out } => reproduce(&chapters, &out),
+        Command::Curvature {
+            model,
+            connection,
+            shape,
+            grid,
+            range_i,
+            range_j,
+            at,
+            gaits,
+            params,
+            out,
+        } => {
+            let stem = out.unwrap_or_else(|| {
+                let name = model
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or("model");
+                std::path::PathBuf::from(format!("{name}_curvature"))
+            });
+            let req = routh_engine::analysis::command::CurvatureRequest {
+                connection,
+                shape,
+                grid,
+                range: [range_i, range_j],
+                at,
+                gaits,
+            };
+            let (files, summary) =
+                routh_engine::analysis::command::curvature(&model, &params, &req, &stem)?;
+            let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+            Ok(format!(
+                "{}\nwrote {}",
+                summary.trim_end(),
+                names.join(", ")
+            ))
+        }
+        Command::Gait {
+            model,
+            circle,
+            ellipse,
+            sinusoids,
+            mean,
+            omega,
+            clockwise,
+            shape,
+            connection,
+            params,
+            out,
+            plot,
+        } => {
+            let req = routh_engine::analysis::command::GaitRequest {
+                circle,
+                ellipse,
+                sinusoids,
+                mean,
+                omega,
+                clockwise,
+                shape,
+                connection,
+            };
+            let (rep, files) = routh_engine::analysis::command::gait(
+                &model,
+                &params,
+                &req,
+                out.as_deref(),
+                plot.as_deref(),
+            )?;
+            let mut s = rep.report().trim_end().to_string();
+            if !files.is_empty() {
+                let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+                s.push_str(&format!("\nwrote {}", names.join(", ")));
+            }
+            Ok(s)
+        }
+        Command::Controllability {
+            model,
+            depth,
+            at,
+            params,
+        } => {
+            let m = routh_engine::model::load(&model).map_err(|d| d.to_string())?;
+            let pair = |flag: &str, s: &String| -> Result<(String, f64), String> {
+                let (n, v) = s
+                    .split_once('=')
+                    .ok_or_else(|| format!("error: {flag} `{s}` is not of the form NAME=VALUE"))?;
+                let x: f64 = v
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("error: {flag} `{s}`: `{}` is not a number", v.trim()))?;
+                Ok((n.trim().to_string(), x))
+            };
+            let opts = routh_engine::analysis::controllability::Options {
+                depth,
+                algebra_depth: depth,
+                point: at
+                    .iter()
+                    .map(|s| pair("--at", s))
+                    .collect::<Result<_, _>>()?,
+                params: params
+                    .iter()
+                    .map(|s| pair("--param", s))
+                    .collect::<Result<_, _>>()?,
+                ..Default::default()
+            };
+            let c = routh_engine::analysis::controllability::analyze(&m, &opts)
+                .map_err(|e| format!("error: {e}"))?;
+            Ok(c.report().trim_end().to_string())
+        }
         Command::Check { models } => {
             // Every file is checked; the problems of all of them are shown.
             let mut out = Vec::new();
@@ -297,6 +512,45 @@ fn run(cli: Cli) -> Result<String, String> {
             render(&cas, s, format)
         }
     }
+}
+
+/// A progress bar on standard error, drawn only on a terminal.
+fn bar(label: &str, frac: f64) {
+    use std::io::Write;
+    let filled = (frac.clamp(0.0, 1.0) * 30.0) as usize;
+    let mut e = std::io::stderr().lock();
+    let _ = write!(
+        e,
+        "\r[{}{}] {:3.0}%  {:40}",
+        "#".repeat(filled),
+        " ".repeat(30 - filled),
+        frac * 100.0,
+        label.chars().take(40).collect::<String>()
+    );
+    let _ = e.flush();
+}
+
+/// `routh reproduce`.
+fn reproduce(chapters: &[u32], out: &std::path::Path) -> Result<String, String> {
+    use std::io::IsTerminal;
+    let start = std::time::Instant::now();
+    let tty = std::io::stderr().is_terminal();
+    let files = routh_engine::reproduce::reproduce(out, chapters, &mut |what, done, total| {
+        if tty {
+            bar(what, done as f64 / total.max(1) as f64);
+        }
+    });
+    if tty {
+        eprint!("\r{:90}\r", "");
+    }
+    let files = files?;
+    Ok(format!(
+        "wrote {} files to {} in {:.1} s; open {}",
+        files.len(),
+        out.display(),
+        start.elapsed().as_secs_f64(),
+        out.join("report.md").display()
+    ))
 }
 
 /// `routh simulate`: the CSV goes to `out` (then a summary is printed) or
