@@ -604,3 +604,54 @@ fn reproduce_writes_every_chapter_with_its_numbers() {
     assert_eq!(code, 2);
     assert!(err.contains("no chapter 7"), "{err}");
 }
+
+#[test]
+fn analysis_commands_run_on_every_bundled_model() {
+    let dir = std::env::temp_dir().join(format!("routh-every-{}", std::process::id()));
+    let names = std::fs::read_dir(format!("{}/../models", env!("CARGO_MANIFEST_DIR")))
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            if p.extension()? != "model" {
+                return None;
+            }
+            Some(p.file_stem()?.to_str()?.to_string())
+        });
+    let mut count = 0;
+    for name in names {
+        count += 1;
+        let path = model(&name);
+        // Every model's first shape coordinate is phi.
+        let (code, out, err) = routh(&["gait", &path, "--sinusoid", "phi:0.2"]);
+        assert_eq!(code, 0, "{name}: {err}");
+        assert!(out.contains("net g(T) - g(0)"), "{name}: {out}");
+        let (code, out, err) = routh(&["controllability", &path, "--depth", "3"]);
+        assert_eq!(code, 0, "{name}: {err}");
+        assert!(out.starts_with("controllability of"), "{name}: {out}");
+        let stem = dir.join(&name);
+        let (code, out, err) = routh(&[
+            "curvature",
+            &path,
+            "--grid",
+            "11",
+            "--out",
+            stem.to_str().unwrap(),
+        ]);
+        let two = [
+            "stokes_car",
+            "car_on_ice",
+            "kinematic_car",
+            "three_link_swimmer",
+        ]
+        .contains(&name.as_str());
+        if two {
+            assert_eq!(code, 0, "{name}: {err}");
+            assert!(out.contains("wrote"), "{name}: {out}");
+        } else {
+            assert_eq!(code, 2, "{name}: {out}");
+            assert!(err.contains("a curvature plane needs two"), "{name}: {err}");
+        }
+    }
+    assert_eq!(count, 12);
+    let _ = std::fs::remove_dir_all(&dir);
+}

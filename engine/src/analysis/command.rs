@@ -273,6 +273,12 @@ pub fn gait_of(info: &crate::reduced::Info, req: &GaitRequest) -> Result<Gait, S
         return Err("error: give exactly one gait: --circle CX,CY,R, --ellipse CX,CY,A,B[,ROT] or --sinusoid NAME:AMPLITUDE[:HARMONIC[:PHASE]] (repeatable)".into());
     }
     let pl = plane(info, req.shape.as_deref())?;
+    if m < 2 && (req.circle.is_some() || req.ellipse.is_some()) {
+        return Err(format!(
+            "error: `{}` has one shape coordinate: a circle or ellipse needs two (use --sinusoid for a stroke back and forth)",
+            info.name
+        ));
+    }
     let centre_in = |cx: f64, cy: f64| {
         let mut c = vec![0.0; m];
         c[pl.0] = cx;

@@ -284,7 +284,10 @@ pub fn default_range<R: Reduced>(
             r[k] = base[k] + d;
             connection_at(model, which, &r).is_some_and(|a| {
                 let s = size(&a);
-                !s.is_finite() || (scale.is_finite() && s > 1e6 * scale.max(1e-300))
+                // (A connection vanishing at `base`, the swimmer's at the
+                // straight shape, is measured against 1.)
+                let reference = if scale > 0.0 { scale } else { 1.0 };
+                !s.is_finite() || (scale.is_finite() && s > 1e6 * reference)
             })
         });
         if !singular {

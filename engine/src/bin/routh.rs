@@ -153,6 +153,11 @@ enum Command {
     Gait {
         /// The model file, e.g. `models/three_link_swimmer.model`.
         model: std::path::PathBuf,
+        /// The gait in one setting: `circle:CX,CY,R`,
+        /// `ellipse:CX,CY,A,B[,ROT]` or `sinusoids:TERM;TERM…` (the same as
+        /// --circle, --ellipse and --sinusoid).
+        #[arg(long, value_name = "KIND:SPEC", allow_hyphen_values = true)]
+        gait: Option<String>,
         /// A circle `CX,CY,R` in the shape plane.
         #[arg(long, value_name = "CX,CY,R", allow_hyphen_values = true)]
         circle: Option<String>,
@@ -413,9 +418,10 @@ fn run(cli: Cli) -> Result<String, String> {
         }
         Command::Gait {
             model,
-            circle,
-            ellipse,
-            sinusoids,
+            gait,
+            mut circle,
+            mut ellipse,
+            mut sinusoids,
             mean,
             omega,
             clockwise,
@@ -425,6 +431,20 @@ fn run(cli: Cli) -> Result<String, String> {
             out,
             plot,
         } => {
+            if let Some(g) = gait {
+                match g.split_once(':') {
+                    Some(("circle", spec)) => circle = Some(spec.to_string()),
+                    Some(("ellipse", spec)) => ellipse = Some(spec.to_string()),
+                    Some(("sinusoids" | "sin", spec)) => {
+                        sinusoids.extend(spec.split(';').map(str::to_string))
+                    }
+                    _ => {
+                        return Err(format!(
+                            "error: --gait `{g}`: write circle:CX,CY,R, ellipse:CX,CY,A,B[,ROT] or sinusoids:NAME:AMPLITUDE[:HARMONIC[:PHASE]];…"
+                        ))
+                    }
+                }
+            }
             let req = routh_engine::analysis::command::GaitRequest {
                 circle,
                 ellipse,

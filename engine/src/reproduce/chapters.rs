@@ -266,10 +266,10 @@ fn chapter3(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
         let fit: Vec<(f64, f64)> = pts.iter().copied().filter(|p| p.0 <= 1e-2).collect();
         let (slope, intercept) = data::log_log_fit(&fit);
         slopes.push((c.name, slope));
-        plot = plot.series(Series::line(
-            format!("Case {} (slope {slope:.3})", c.name),
-            pts,
-        ));
+        plot = plot.series(
+            Series::line(format!("Case {} (slope {slope:.3})", c.name), pts)
+                .style(crate::plot::SeriesStyle::LineMarkers),
+        );
         if c.name == "A" {
             plot = plot.reference(Reference::power_law("slope 1", 10f64.powf(intercept), 1.0));
         }
