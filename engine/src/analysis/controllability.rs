@@ -1512,6 +1512,29 @@ pub fn analyze_reduction(
 }
 
 impl Controllability {
+    /// One level's brackets, labels aligned, after a note if the CAS's
+    /// size budget stopped the level.
+    fn write_brackets(&self, s: &mut String, brackets: &[Bracket], too_large: &Option<String>) {
+        if let Some(why) = too_large {
+            let _ = writeln!(s, "      (stopped here: {why} exceeds the CAS size budget)");
+        }
+        let w = brackets
+            .iter()
+            .map(|b| b.label.chars().count())
+            .max()
+            .unwrap_or(0);
+        for b in brackets {
+            let pad = w - b.label.chars().count();
+            let _ = writeln!(
+                s,
+                "      {}{} = {}",
+                b.label,
+                " ".repeat(pad),
+                self.vec_text(&b.shown)
+            );
+        }
+    }
+
     fn vec_text(&self, v: &[ExprId]) -> String {
         let parts: Vec<String> = v.iter().map(|&e| self.cas.to_text(e)).collect();
         format!("({})", parts.join(", "))
@@ -1547,25 +1570,7 @@ impl Controllability {
             if l.brackets.is_empty() {
                 let _ = writeln!(s, "      (nothing new)");
             }
-            if let Some(why) = &l.too_large {
-                let _ = writeln!(s, "      (stopped here: {why} exceeds the CAS size budget)");
-            }
-            let w = l
-                .brackets
-                .iter()
-                .map(|b| b.label.chars().count())
-                .max()
-                .unwrap_or(0);
-            for b in &l.brackets {
-                let pad = w - b.label.chars().count();
-                let _ = writeln!(
-                    s,
-                    "      {}{} = {}",
-                    b.label,
-                    " ".repeat(pad),
-                    self.vec_text(&b.shown)
-                );
-            }
+            self.write_brackets(s, &l.brackets, &l.too_large);
         }
     }
 
@@ -1650,25 +1655,7 @@ impl Controllability {
                 if l.elements.is_empty() {
                     let _ = writeln!(s, "      (nothing new)");
                 }
-                if let Some(why) = &l.too_large {
-                    let _ = writeln!(s, "      (stopped here: {why} exceeds the CAS size budget)");
-                }
-                let w = l
-                    .elements
-                    .iter()
-                    .map(|b| b.label.chars().count())
-                    .max()
-                    .unwrap_or(0);
-                for b in &l.elements {
-                    let pad = w - b.label.chars().count();
-                    let _ = writeln!(
-                        s,
-                        "      {}{} = {}",
-                        b.label,
-                        " ".repeat(pad),
-                        self.vec_text(&b.shown)
-                    );
-                }
+                self.write_brackets(&mut s, &l.elements, &l.too_large);
             }
             let at = |k: Option<usize>| match k {
                 Some(k) => format!("yes at the point (k = {k})"),

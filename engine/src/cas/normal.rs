@@ -1243,22 +1243,7 @@ impl Cas {
     /// or for high trigonometric degrees (left to the guarded path).
     pub(crate) fn trig_polynomial_form(&mut self, e: ExprId) -> Option<ExprId> {
         let p = self.free_poly(e)?;
-        let mut sines: Vec<(Var, Var)> = Vec::new();
-        for v in p.vars() {
-            match self.gens[v as usize].kind {
-                GenKind::Sin { cos } => sines.push((v, cos)),
-                GenKind::Cos | GenKind::Atom => {}
-                _ => return None,
-            }
-            if p.degree(v) as u64 > MAX_TRIG_DEGREE / 2 {
-                return None;
-            }
-        }
-        let bud = self.budget.clone();
-        let mut p = p;
-        for (s, c) in sines {
-            p = reduce_squares(&p, s, c, &bud)?;
-        }
+        let p = self.sine_reduced(p)?;
         let out = self.factored_expr(&p, false);
         self.trig_cache.entry(out).or_insert((p, Poly::one()));
         Some(out)
@@ -1290,20 +1275,7 @@ impl Cas {
             return None;
         }
         let bud = self.budget.clone();
-        let mut sines: Vec<(Var, Var)> = Vec::new();
-        for v in p.vars() {
-            match self.gens[v as usize].kind {
-                GenKind::Sin { cos } => sines.push((v, cos)),
-                GenKind::Cos | GenKind::Atom => {}
-                _ => return None,
-            }
-            if p.degree(v) as u64 > MAX_TRIG_DEGREE / 2 {
-                return None;
-            }
-        }
-        for (sv, c) in sines {
-            p = reduce_squares(&p, sv, c, &bud)?;
-        }
+        p = self.sine_reduced(p)?;
         if p.is_zero() {
             return Some(self.arena.zero());
         }
@@ -1332,6 +1304,28 @@ impl Cas {
         };
         self.trig_cache.entry(out).or_insert(trig);
         Some(out)
+    }
+
+    /// A free-ring polynomial in atoms, sines and cosines reduced by
+    /// `sin² a = 1 − cos² a`; `None` for other generators or high
+    /// trigonometric degrees.
+    fn sine_reduced(&self, mut p: Poly) -> Option<Poly> {
+        let mut sines: Vec<(Var, Var)> = Vec::new();
+        for v in p.vars() {
+            match self.gens[v as usize].kind {
+                GenKind::Sin { cos } => sines.push((v, cos)),
+                GenKind::Cos | GenKind::Atom => {}
+                _ => return None,
+            }
+            if p.degree(v) as u64 > MAX_TRIG_DEGREE / 2 {
+                return None;
+            }
+        }
+        let bud = &self.budget;
+        for (s, c) in sines {
+            p = reduce_squares(&p, s, c, bud)?;
+        }
+        Some(p)
     }
 
     /// The other reduction of a trigonometric polynomial: `cos² a = 1 −
