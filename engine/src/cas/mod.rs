@@ -71,6 +71,10 @@ pub struct Cas {
     /// Texts of printed subexpressions, for [`Cas::present`]'s length
     /// comparisons.
     pub(crate) text_memo: print::TextMemo,
+    /// Linearised forms already built for presentation.
+    pub(crate) linearised_cache: HashMap<poly::Poly, Option<ExprId>>,
+    /// Polynomials already written as sums (more than two terms).
+    pub(crate) poly_expr_cache: HashMap<poly::Poly, ExprId>,
     /// Expressions as fractions over trigonometric-free denominators
     /// ([`Cas::trig_fraction_form`]).
     pub(crate) fraction_cache: rustc_hash::FxHashMap<ExprId, (poly::Poly, poly::Poly)>,

@@ -1068,6 +1068,19 @@ impl Cas {
 
     /// A polynomial as a canonical sum of terms.
     pub(crate) fn poly_to_expr(&mut self, p: &Poly) -> ExprId {
+        if p.len() > 2 {
+            if let Some(&e) = self.poly_expr_cache.get(p) {
+                return e;
+            }
+        }
+        let e = self.poly_to_expr_uncached(p);
+        if p.len() > 2 {
+            self.poly_expr_cache.insert(p.clone(), e);
+        }
+        e
+    }
+
+    fn poly_to_expr_uncached(&mut self, p: &Poly) -> ExprId {
         let mut terms = Vec::with_capacity(p.len());
         for (m, c) in p.terms() {
             let ce = self.arena.num(c.clone());

@@ -194,6 +194,15 @@ impl Cas {
     /// The linearised form, or `None` when `p` has no trigonometric part or
     /// the expansion is too large.
     fn linearised(&mut self, p: &Poly) -> Option<ExprId> {
+        if let Some(l) = self.linearised_cache.get(p) {
+            return *l;
+        }
+        let l = self.linearised_uncached(p);
+        self.linearised_cache.insert(p.clone(), l);
+        l
+    }
+
+    fn linearised_uncached(&mut self, p: &Poly) -> Option<ExprId> {
         // The angles: each Cos generator with its Sin partner.
         let mut angles: Vec<(Var, Option<Var>, ExprId)> = Vec::new();
         for v in p.vars() {
