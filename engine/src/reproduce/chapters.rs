@@ -817,6 +817,54 @@ fn chapter8(dir: &Path, w: &mut Writer<'_>) -> Result<Section, String> {
     }
     let fig = Figure::grid(2, panels).title("Sources, vortices, rotation and their sum");
     blocks.push(w.figure(dir, "flows", &fig, "Ideal flows with the 2π normalisation: a point vortex (irrotational away from the origin), a source (divergence-free away from it), solid rotation (vorticity 2Ω everywhere) and their sum.".into())?);
+    // The sum's vorticity and divergence by finite differences on a fine
+    // grid (the singular centre left out).
+    let sum = &demo[3].1;
+    let fine = Grid::square(1.0, 41);
+    let s = flows::sample(sum, &fine);
+    let (vort, div) = (s.vorticity(), s.divergence());
+    let xs: Vec<f64> = (0..fine.nx).map(|i| fine.point(i, 0)[0]).collect();
+    let ys: Vec<f64> = (0..fine.ny).map(|j| fine.point(0, j)[1]).collect();
+    let field = |f: &[f64]| -> Vec<Vec<f64>> {
+        (0..fine.nx)
+            .map(|i| {
+                (0..fine.ny)
+                    .map(|j| {
+                        let p = fine.point(i, j);
+                        let v = f[fine.index(i, j)];
+                        if p[0].hypot(p[1]) < 0.3 {
+                            f64::NAN
+                        } else {
+                            v
+                        }
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let fig = Figure::grid(
+        2,
+        vec![
+            Panel::new(
+                HeatMap::new(xs.clone(), ys.clone(), field(&vort))
+                    .value_label("vorticity [1/s]")
+                    .contours(Contours::None),
+            )
+            .title("Vorticity (Eq. 282)")
+            .labels("x [m]", "y [m]")
+            .equal_aspect(true),
+            Panel::new(
+                HeatMap::new(xs, ys, field(&div))
+                    .value_label("divergence [1/s]")
+                    .contours(Contours::None),
+            )
+            .title("Divergence (Eq. 283)")
+            .labels("x [m]", "y [m]")
+            .equal_aspect(true),
+        ],
+    )
+    .title("Vortex + source + solid rotation, by finite differences");
+    blocks.push(w.figure(dir, "vorticity_divergence", &fig, "Vorticity and divergence of the sum of a point vortex, a source and solid rotation (Γ = q = Ω = 1), by central differences on a 41 × 41 grid (the singular core, r < 0.3 m, left blank): the vorticity is 2Ω = 2 and the divergence 0, as Eqs. 282–283 give analytically; the differences' truncation error, which grows like h²/r⁴, shows near the core.".into())?);
     blocks.push(w.table(
         dir,
         "vorticity_divergence",
