@@ -132,6 +132,84 @@ fn h_name(i: usize) -> String {
     format!("h#{}", i + 1)
 }
 
+/// A group table's formula when it is a sum of products of integers,
+/// names with primes and `sin`/`cos` of names (`-x'*sin(theta) +
+/// y'*cos(theta)`); `None` for anything else (the full parser reads it).
+fn simple_expr(cas: &mut Cas, src: &str) -> Option<ExprId> {
+    use crate::cas::Func;
+    let b = src.as_bytes();
+    let mut i = 0;
+    let skip = |i: &mut usize| {
+        while *i < b.len() && b[*i] == b' ' {
+            *i += 1;
+        }
+    };
+    let mut terms = Vec::new();
+    let mut negative = false;
+    loop {
+        skip(&mut i);
+        if i < b.len() && (b[i] == b'-' || b[i] == b'+') {
+            negative = b[i] == b'-';
+            i += 1;
+            skip(&mut i);
+        }
+        let mut factors = Vec::new();
+        loop {
+            skip(&mut i);
+            let start = i;
+            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
+                i += 1;
+            }
+            if start == i {
+                return None;
+            }
+            let word = &src[start..i];
+            let mut primes = 0u8;
+            while i < b.len() && b[i] == b'\'' {
+                primes += 1;
+                i += 1;
+            }
+            let factor = if word.bytes().all(|c| c.is_ascii_digit()) {
+                cas.int(word.parse().ok()?)
+            } else if i < b.len() && b[i] == b'(' {
+                let f = match word {
+                    "sin" => Func::Sin,
+                    "cos" => Func::Cos,
+                    _ => return None,
+                };
+                let close = src[i..].find(')')? + i;
+                let arg = &src[i + 1..close];
+                if !arg.bytes().all(|c| c.is_ascii_alphanumeric() || c == b'_') || arg.is_empty() {
+                    return None;
+                }
+                i = close + 1;
+                let a = cas.symbol(Symbol::new(arg, 0));
+                cas.func(f, a)
+            } else {
+                cas.symbol(Symbol::new(word, primes))
+            };
+            factors.push(factor);
+            skip(&mut i);
+            if i < b.len() && b[i] == b'*' {
+                i += 1;
+                continue;
+            }
+            break;
+        }
+        let t = cas.mul(&factors);
+        terms.push(if negative { cas.neg(t) } else { t });
+        negative = false;
+        skip(&mut i);
+        if i == b.len() {
+            break;
+        }
+        if b[i] != b'+' && b[i] != b'-' {
+            return None;
+        }
+    }
+    Some(cas.add(&terms))
+}
+
 impl Group {
     /// Instantiates the table of `kind` on coordinates named `coords`.
     pub fn new(cas: &mut Cas, kind: GroupKind, coords: &[String]) -> Result<Group, CasError> {
@@ -160,7 +238,12 @@ impl Group {
                 _ => {}
             }
             // The tables are fixed text; a parse failure is a bug in them.
-            let e = parse_expr(cas, src).unwrap_or_else(|e| panic!("group table `{src}`: {e}"));
+            // Their simple sums of products are read directly (pest's
+            // machinery is most of the cost of a group for small models).
+            let e = match simple_expr(cas, src) {
+                Some(e) => e,
+                None => parse_expr(cas, src).unwrap_or_else(|e| panic!("group table `{src}`: {e}")),
+            };
             let e = cas.subst(e, &map);
             cas.simplify(e)
         };
@@ -267,6 +350,30 @@ impl Group {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn table_formulas_read_directly_as_the_parser_reads_them() {
+        use crate::cas::Cas;
+        for kind in [GroupKind::SE2, GroupKind::SO2, GroupKind::R(2)] {
+            let t = table(kind);
+            let all = t
+                .body_velocity
+                .iter()
+                .chain(&t.action)
+                .chain(t.generator.iter().flatten())
+                .chain(t.reconstruction.iter().flatten());
+            for src in all {
+                let mut cas = Cas::new();
+                let fast = super::simple_expr(&mut cas, src).expect("a simple formula");
+                let slow = crate::syntax::parse_expr(&mut cas, src).unwrap();
+                assert_eq!(fast, slow, "{src}");
+            }
+        }
+        let mut cas = Cas::new();
+        for other in ["x/2", "tan(x)", "cos(2*x)", "x^2", "(a + b)", "x +", ""] {
+            assert!(super::simple_expr(&mut cas, other).is_none(), "{other}");
+        }
+    }
+
     use super::*;
 
     /// Each table's reconstruction inverts its body velocity, and its
