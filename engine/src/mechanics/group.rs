@@ -363,14 +363,14 @@ mod tests {
                 .chain(t.reconstruction.iter().flatten());
             for src in all {
                 let mut cas = Cas::new();
-                let fast = super::simple_expr(&mut cas, src).expect("a simple formula");
-                let slow = crate::syntax::parse_expr(&mut cas, src).unwrap();
+                let fast = simple_expr(&mut cas, src).expect("a simple formula");
+                let slow = parse_expr(&mut cas, src).unwrap();
                 assert_eq!(fast, slow, "{src}");
             }
         }
         let mut cas = Cas::new();
         for other in ["x/2", "tan(x)", "cos(2*x)", "x^2", "(a + b)", "x +", ""] {
-            assert!(super::simple_expr(&mut cas, other).is_none(), "{other}");
+            assert!(simple_expr(&mut cas, other).is_none(), "{other}");
         }
     }
 
