@@ -13,7 +13,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::cas::Tape;
 use crate::codegen::{generate, CodegenError, Options};
-use crate::mechanics::reduce;
+use crate::mechanics::reduce_unpresented;
 use crate::model::Model;
 use crate::reduced::{Connection, Info, Reduced};
 
@@ -86,7 +86,7 @@ impl Interpreted {
 
     /// Interprets a checked model (parameters at their defaults).
     pub fn new(model: &Model) -> Result<Interpreted, InterpretError> {
-        let red = reduce(model).map_err(CodegenError::from)?;
+        let red = reduce_unpresented(model).map_err(CodegenError::from)?;
         let g = generate(model, &red, &Options::new("Interpreted"))?;
         let np = model.params.len();
         let eq = &red.equations;

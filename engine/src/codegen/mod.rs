@@ -19,7 +19,7 @@ use thiserror::Error;
 
 use crate::cas::print::rust_symbol;
 use crate::cas::{Cas, ExprId, Node, Symbol, Q};
-use crate::mechanics::{reduce, ReduceError, Reduction};
+use crate::mechanics::{reduce_unpresented, ReduceError, Reduction};
 use crate::model::Model;
 use emit::Source;
 pub use program::OpCount;
@@ -104,7 +104,7 @@ pub fn type_name(model: &str) -> String {
 
 /// Reduces `model` and generates its code.
 pub fn generate_model(model: &Model, opts: &Options) -> Result<Generated, CodegenError> {
-    let red = reduce(model)?;
+    let red = reduce_unpresented(model)?;
     generate(model, &red, opts)
 }
 

@@ -6,7 +6,9 @@ pub mod reduce;
 pub mod report;
 pub mod verify;
 
-pub use reduce::{reduce, Case, Eigenvalues, Equations, ReduceError, Reduction};
+pub use reduce::{
+    reduce, reduce_unpresented, Case, Eigenvalues, Equations, ReduceError, Reduction,
+};
 
 use crate::cas::{Cas, ExprId, Symbol};
 use crate::model::Model;

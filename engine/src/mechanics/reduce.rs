@@ -413,8 +413,18 @@ fn neg(cas: &mut Cas, m: &Matrix) -> Result<Matrix, CasError> {
     m.scale(cas, minus)
 }
 
-/// Reduces a model.
+/// Reduces a model, with the compact presentation of every expression
+/// for reports ([`Reduction::text`]).
 pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
+    let mut red = reduce_unpresented(model)?;
+    red.present()?;
+    Ok(red)
+}
+
+/// Reduces a model without the presentation, for consumers that do not
+/// print the objects (code generation, the interpreter); [`Reduction::text`]
+/// then prints canonical forms.
+pub fn reduce_unpresented(model: &Model) -> Result<Reduction, ReduceError> {
     // The reduction works in a copy of the model's workspace: the model's
     // expressions keep their ids and their normal forms are already known.
     let mut cas = model.cas.clone();
@@ -750,7 +760,6 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
     red.equations = equations(&mut cx, &mut red, inertia_inv, v_hess_inv, kinematic)?;
     red.group = cx.group;
     red.cas = cx.cas;
-    red.present()?;
     Ok(red)
 }
 
