@@ -1586,11 +1586,10 @@ impl Controllability {
             self.group,
             self.shape.join(", ")
         );
-        let ps: Vec<String> = self
-            .params
-            .iter()
-            .map(|(n, v)| format!("{n} = {v}"))
-            .collect();
+        let assignments = |xs: &[(String, f64)]| -> Vec<String> {
+            xs.iter().map(|(n, v)| format!("{n} = {v}")).collect()
+        };
+        let ps = assignments(&self.params);
         let _ = writeln!(
             s,
             "parameters: {}",
@@ -1600,11 +1599,7 @@ impl Controllability {
                 ps.join(", ")
             }
         );
-        let pt: Vec<String> = self
-            .point
-            .iter()
-            .map(|(n, v)| format!("{n} = {v}"))
-            .collect();
+        let pt = assignments(&self.point);
         let _ = writeln!(
             s,
             "point: {}",

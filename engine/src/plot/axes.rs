@@ -571,6 +571,31 @@ pub(crate) fn fit_axes<DB: DrawingBackend>(
     Ok((x, y, lay))
 }
 
+/// A panel's linear chart in `area`: axes fitted to the ranges (equal
+/// aspect as the panel says), their layout, and the chart built with grid,
+/// ticks and labels drawn.
+pub(crate) fn linear_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    th: &Theme,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    panel: &super::Panel,
+) -> Result<(Axis, Axis, Layout, Chart<'a, DB>), Fail> {
+    let (x, y, lay) = fit_axes(
+        area,
+        th,
+        x_range,
+        y_range,
+        (false, false),
+        panel.equal_aspect,
+        &panel.x_label,
+        &panel.y_label,
+    )?;
+    let mut chart = build(area, &lay, x.clone(), y.clone())?;
+    draw_mesh(&mut chart, th, &panel.x_label, &panel.y_label, true)?;
+    Ok((x, y, lay, chart))
+}
+
 /// The chart of `x` × `y` laid out by `lay` in `area`.
 pub(crate) fn build<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,

@@ -221,6 +221,30 @@ pub(crate) fn split_for_bar<DB: DrawingBackend>(
 }
 
 /// The bar's ticks: round values about 70 pixels apart along `plot_h`.
+/// `area` split for `bar` when `show`: the main area and, beside it, the
+/// bar's area with its ticks; else `area` whole.
+#[allow(clippy::type_complexity)]
+pub(crate) fn maybe_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    th: &Theme,
+    bar: &ColorBar<'_>,
+    show: bool,
+) -> Result<
+    (
+        DrawingArea<DB, Shift>,
+        Option<(DrawingArea<DB, Shift>, Vec<(f64, String)>)>,
+    ),
+    Fail,
+> {
+    if !show {
+        return Ok((area.clone(), None));
+    }
+    let (_, area_h) = area.dim_in_pixel();
+    let ticks = bar_ticks(bar, area_h as i32 - th.px(80.0), th);
+    let (m, b) = split_for_bar(area, th, bar, &ticks)?;
+    Ok((m, Some((b, ticks))))
+}
+
 pub(crate) fn bar_ticks(bar: &ColorBar<'_>, plot_h: i32, th: &Theme) -> Vec<(f64, String)> {
     let axis = axes::Axis::linear(bar.lo, bar.hi, axes::tick_target(plot_h, th, 70.0));
     axis.major

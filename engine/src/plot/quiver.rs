@@ -227,27 +227,8 @@ pub(crate) fn draw<DB: DrawingBackend>(
         color: &color_of,
         marks: &[],
     };
-    let (_, area_h) = area.dim_in_pixel();
-    let (main, bar_area) = if q.color_by_magnitude {
-        let ticks = overlay::bar_ticks(&bar, area_h as i32 - th.px(80.0), th);
-        let (m, b) = overlay::split_for_bar(area, th, &bar, &ticks)?;
-        (m, Some((b, ticks)))
-    } else {
-        (area.clone(), None)
-    };
-
-    let (x, y, lay) = axes::fit_axes(
-        &main,
-        th,
-        xr,
-        yr,
-        (false, false),
-        panel.equal_aspect,
-        &panel.x_label,
-        &panel.y_label,
-    )?;
-    let mut chart = axes::build(&main, &lay, x.clone(), y.clone())?;
-    axes::draw_mesh(&mut chart, th, &panel.x_label, &panel.y_label, true)?;
+    let (main, bar_area) = overlay::maybe_bar(area, th, &bar, q.color_by_magnitude)?;
+    let (x, y, lay, chart) = axes::linear_chart(&main, th, xr, yr, panel)?;
     let plot = chart.plotting_area().strip_coord_spec();
     let one = q.color.unwrap_or_else(|| palette(0));
     let mut occupied = Vec::new();

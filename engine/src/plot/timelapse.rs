@@ -251,27 +251,9 @@ pub(crate) fn draw<DB: DrawingBackend>(
         color: &color_of,
         marks: &times,
     };
-    let (_, area_h) = area.dim_in_pixel();
     // A colour bar only when the frames span some time.
-    let (main, bar_area) = if t1 <= t0 {
-        (area.clone(), None)
-    } else {
-        let ticks = overlay::bar_ticks(&bar, area_h as i32 - th.px(80.0), th);
-        let (m, b) = overlay::split_for_bar(area, th, &bar, &ticks)?;
-        (m, Some((b, ticks)))
-    };
-    let (x, y, lay) = axes::fit_axes(
-        &main,
-        th,
-        xr,
-        yr,
-        (false, false),
-        panel.equal_aspect,
-        &panel.x_label,
-        &panel.y_label,
-    )?;
-    let mut chart = axes::build(&main, &lay, x.clone(), y.clone())?;
-    axes::draw_mesh(&mut chart, th, &panel.x_label, &panel.y_label, true)?;
+    let (main, bar_area) = overlay::maybe_bar(area, th, &bar, t1 > t0)?;
+    let (x, y, lay, chart) = axes::linear_chart(&main, th, xr, yr, panel)?;
     let plot = chart.plotting_area().strip_coord_spec();
     let mut occupied = Vec::new();
 

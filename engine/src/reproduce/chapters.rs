@@ -161,6 +161,45 @@ fn time_lapse(traj: &Trajectory, nq: usize, every: f64, draw: &Drawing, ramp: Ra
     TimeLapse::new(draw::frames(traj, nq, every, draw)).ramp(ramp)
 }
 
+/// The first `until` seconds of a trajectory.
+fn until(t: &Trajectory, until: f64) -> Trajectory {
+    Trajectory {
+        rows: t
+            .rows
+            .iter()
+            .filter(|r| r[0] <= until + 1e-9)
+            .cloned()
+            .collect(),
+        ..t.clone()
+    }
+}
+
+/// One time-lapse panel per run `(value, trajectory)` over its first
+/// `until` seconds, frames every `every` s, titled `name = value`, with the
+/// path of `(x, y)` labelled `path`.
+fn lapse_panels(
+    runs: &[(f64, Trajectory)],
+    until_t: f64,
+    nq: usize,
+    every: f64,
+    body: &Drawing,
+    path: &str,
+    name: &str,
+) -> Vec<Panel> {
+    runs.iter()
+        .zip(Ramp::ALL)
+        .map(|((v, t), ramp)| {
+            let first = until(t, until_t);
+            Panel::new(
+                time_lapse(&first, nq, every, body, ramp)
+                    .trajectory(path, draw::path(&first, "x", "y")),
+            )
+            .title(format!("{name} = {v}"))
+            .labels("x [m]", "y [m]")
+        })
+        .collect()
+}
+
 fn sci(x: f64) -> String {
     format!("{x:.3e}")
 }
@@ -312,27 +351,7 @@ fn chapter4(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
     let car = data::model(models, "car_on_ice", &[], &[])?;
     let l = param(&car, "l");
     let body = draw::car(l);
-    let panels: Vec<Panel> = runs
-        .iter()
-        .zip(Ramp::ALL)
-        .map(|((c, t), ramp)| {
-            let first9: Trajectory = Trajectory {
-                rows: t
-                    .rows
-                    .iter()
-                    .filter(|r| r[0] <= 9.0 + 1e-9)
-                    .cloned()
-                    .collect(),
-                ..t.clone()
-            };
-            Panel::new(
-                time_lapse(&first9, 5, 1.0, &body, ramp)
-                    .trajectory("rear axle", draw::path(&first9, "x", "y")),
-            )
-            .title(format!("C_c = {c}"))
-            .labels("x [m]", "y [m]")
-        })
-        .collect();
+    let panels = lapse_panels(&runs, 9.0, 5, 1.0, &body, "rear axle", "C_c");
     let fig = Figure::grid(3, panels).title("Car on ice steering to θ_d = 1");
     blocks.push(w.figure(dir, "fig19_timelapse", &fig, "Thesis Fig. 19: time lapse of the car over 9 s at 1 s intervals for C_c = 0.5, 1 and 2, with the path of the rear axle.".into())?);
     w.tick("chapter 4: time lapse");
@@ -426,27 +445,7 @@ fn chapter5(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
     let b = data::model(models, "chaplygin_beanie_heading_control", &[], &[])?;
     let l = param(&b, "l");
     let body = draw::beanie(l);
-    let panels: Vec<Panel> = runs
-        .iter()
-        .zip(Ramp::ALL)
-        .map(|((k, t), ramp)| {
-            let first: Trajectory = Trajectory {
-                rows: t
-                    .rows
-                    .iter()
-                    .filter(|r| r[0] <= 12.0 + 1e-9)
-                    .cloned()
-                    .collect(),
-                ..t.clone()
-            };
-            Panel::new(
-                time_lapse(&first, 4, 1.5, &body, ramp)
-                    .trajectory("joint", draw::path(&first, "x", "y")),
-            )
-            .title(format!("k = {k}"))
-            .labels("x [m]", "y [m]")
-        })
-        .collect();
+    let panels = lapse_panels(&runs, 12.0, 4, 1.5, &body, "joint", "k");
     let fig = Figure::grid(3, panels).title("Heading control φ'' = kθ");
     blocks.push(w.figure(
         dir,
@@ -650,15 +649,7 @@ fn chapter6(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
         )
         .labels("x [m]", "y [m]")
     };
-    let first_small: Trajectory = Trajectory {
-        rows: ts
-            .rows
-            .iter()
-            .filter(|r| r[0] <= small.period() + 1e-9)
-            .cloned()
-            .collect(),
-        ..ts.clone()
-    };
+    let first_small = until(&ts, small.period());
     let fig = Figure::grid(
         2,
         vec![
