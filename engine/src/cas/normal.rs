@@ -889,8 +889,8 @@ impl Cas {
             let (c, s) = self.cos_sin(angle);
             let a = num.degree(t).div_ceil(2);
             let b = den.degree(t).div_ceil(2);
-            let mut n2 = self.half_angle_poly(&num, t, a, c, s)?;
-            let mut d2 = self.half_angle_poly(&den, t, b, c, s)?;
+            let mut n2 = num.half_angle(t, a, c, s, &self.budget)?;
+            let mut d2 = den.half_angle(t, b, c, s, &self.budget)?;
             let half = Q::new(1.into(), 2.into());
             let half_one_plus_c =
                 Poly::from_terms(vec![(Mono::one(), half.clone()), (Mono::var(c, 1), half)]);
@@ -906,39 +906,6 @@ impl Cas {
         let cd = den.rational_content();
         let inv = cd.recip();
         Ok((num.scale(&inv), den.scale(&inv)))
-    }
-
-    /// `Σ p_j tʲ / (1 + t²)^a` as a polynomial in `cos`, `sin` of the angle.
-    fn half_angle_poly(&self, p: &Poly, t: Var, a: u32, c: Var, s: Var) -> Result<Poly, CasError> {
-        let bud = &self.budget;
-        let half = Q::new(1.into(), 2.into());
-        let cos_half_sq = Poly::from_terms(vec![
-            (Mono::one(), half.clone()),
-            (Mono::var(c, 1), half.clone()),
-        ]);
-        let sin_half_sq = Poly::from_terms(vec![
-            (Mono::one(), half.clone()),
-            (Mono::var(c, 1), -half.clone()),
-        ]);
-        let sin_cos_half = Poly::monomial(Mono::var(s, 1), half);
-        let mut out: Vec<(Mono, Q)> = Vec::new();
-        for (j, pj) in p.coeffs_in(t).into_iter().enumerate() {
-            if pj.is_zero() {
-                continue;
-            }
-            let j = j as u32;
-            let h = if j % 2 == 0 {
-                sin_half_sq
-                    .pow(j / 2, bud)?
-                    .mul(&cos_half_sq.pow(a - j / 2, bud)?, bud)?
-            } else {
-                sin_cos_half
-                    .mul(&sin_half_sq.pow((j - 1) / 2, bud)?, bud)?
-                    .mul(&cos_half_sq.pow(a - j.div_ceil(2), bud)?, bud)?
-            };
-            out.extend(pj.mul(&h, bud)?.terms().iter().cloned());
-        }
-        Ok(Poly::from_terms(out))
     }
 
     /// The `(sin, cos)` generator pairs whose cosine occurs squared in `p`.

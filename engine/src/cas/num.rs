@@ -63,6 +63,18 @@ mod fastq {
         /// From a numerator and a denominator in `i128` (reduced here).
         fn from_i128(n: i128, d: i128) -> Q {
             assert!(d != 0, "rational with zero denominator");
+            // Machine-word values (nearly all) reduce without 128-bit division.
+            if let (Ok(n), Ok(d)) = (i64::try_from(n), i64::try_from(d)) {
+                if n != i64::MIN && d != i64::MIN {
+                    let (n, d) = if d < 0 { (-n, -d) } else { (n, d) };
+                    let g = gcd_u64(n.unsigned_abs(), d as u64) as i64;
+                    return if g > 1 {
+                        Q::Small(n / g, d / g)
+                    } else {
+                        Q::Small(n, d)
+                    };
+                }
+            }
             let (mut n, mut d) = if d < 0 { (-n, -d) } else { (n, d) };
             let g = gcd_u128(n.unsigned_abs(), d as u128);
             if g > 1 {
@@ -226,6 +238,11 @@ mod fastq {
 
     fn add(a: &Q, b: &Q) -> Q {
         if let (Q::Small(an, ad), Q::Small(bn, bd)) = (a, b) {
+            if *ad == 1 && *bd == 1 {
+                if let Some(n) = an.checked_add(*bn).filter(|&n| n != i64::MIN) {
+                    return Q::Small(n, 1);
+                }
+            }
             if ad == bd {
                 return Q::from_i128(*an as i128 + *bn as i128, *ad as i128);
             }
@@ -240,8 +257,26 @@ mod fastq {
     }
 
     fn mul(a: &Q, b: &Q) -> Q {
-        if let (Q::Small(an, ad), Q::Small(bn, bd)) = (a, b) {
-            return Q::from_i128(*an as i128 * *bn as i128, *ad as i128 * *bd as i128);
+        if let (&Q::Small(an, ad), &Q::Small(bn, bd)) = (a, b) {
+            // Cancel across first: the product of reduced fractions whose
+            // cross factors are coprime is reduced, so no gcd of the product.
+            if an == 0 || bn == 0 {
+                return Q::Small(0, 1);
+            }
+            let g = |x: i64, d: i64| {
+                if d == 1 {
+                    1
+                } else {
+                    gcd_u64(x.unsigned_abs(), d as u64) as i64
+                }
+            };
+            let (g1, g2) = (g(an, bd), g(bn, ad));
+            let (an, bd) = (an / g1, bd / g1);
+            let (bn, ad) = (bn / g2, ad / g2);
+            if let (Some(n), Some(d)) = (an.checked_mul(bn), ad.checked_mul(bd)) {
+                return Q::Small(n, d);
+            }
+            return Q::from_i128(an as i128 * bn as i128, ad as i128 * bd as i128);
         }
         if let (Some(x), Some(y)) = (int_parts(a), int_parts(b)) {
             return Q::from_integer(x.as_ref() * y.as_ref());
@@ -576,6 +611,10 @@ mod tests {
                 prop_assert_eq!(big(&(&a / &b)), &ba / &bb);
             }
             prop_assert_eq!(big(&-&a), -ba.clone());
+            // Results are canonical too: rebuilt from their value, they are equal.
+            for r in [&a + &b, &a - &b, &a * &b] {
+                prop_assert_eq!(Q::new(r.numer(), r.denom()), r);
+            }
             prop_assert_eq!(a.cmp(&b), ba.cmp(&bb));
             prop_assert_eq!(big(&a.floor()), ba.floor());
             // Canonical: the same value built another way is equal.

@@ -106,8 +106,8 @@ impl Budget {
 #[derive(Clone, PartialEq, Eq, Hash, Debug, Default)]
 pub struct Mono(pub Exponents);
 
-/// The `(variable, exponent)` pairs of a monomial, inline up to four.
-pub type Exponents = smallvec::SmallVec<[(Var, u32); 4]>;
+/// The `(variable, exponent)` pairs of a monomial, inline up to eight.
+pub type Exponents = smallvec::SmallVec<[(Var, u32); 8]>;
 
 impl Mono {
     /// The monomial 1.
@@ -146,7 +146,9 @@ impl Mono {
     /// The product of two monomials.
     pub fn mul(&self, other: &Mono) -> Mono {
         let (a, b) = (&self.0, &other.0);
-        let mut out = Exponents::with_capacity(a.len() + b.len());
+        // Room for the product without spilling when it fits inline: the
+        // merged length is at most the sum, but usually much less.
+        let mut out = Exponents::new();
         let (mut i, mut j) = (0, 0);
         while i < a.len() && j < b.len() {
             match a[i].0.cmp(&b[j].0) {
@@ -569,6 +571,105 @@ impl Poly {
             parts[e as usize].push((rest, c.clone()));
         }
         parts.into_iter().map(Poly::from_terms).collect()
+    }
+
+    /// `Σ_j p_j tʲ / (1 + t²)^a`, for `self = Σ_j p_j tʲ` of degree at most
+    /// `2a` in `t = tan(α/2)`, as a polynomial in `c = cos α` and
+    /// `s = sin α` (`s` to the first power at most).
+    ///
+    /// `tʲ/(1 + t²)^a = sinʲ(α/2) cos^(2a−j)(α/2) = h_j(c) s^(j mod 2)`,
+    /// with `sin² = (1 − c)/2`, `cos² = (1 + c)/2` and `sin cos = s/2`, so
+    /// the result is `Σ_{k,e} (Σ_j h_j[k] p_j) cᵏ sᵉ`: sums of the
+    /// coefficients scaled by numbers, never products of polynomials.
+    pub fn half_angle(
+        &self,
+        t: Var,
+        a: u32,
+        c: Var,
+        s: Var,
+        budget: &Budget,
+    ) -> Result<Poly, CasError> {
+        let a = a as usize;
+        if self.degree(t) as usize > 2 * a {
+            return Err(CasError::TooLarge(format!(
+                "a half-angle rewrite of degree {} over (1 + t^2)^{a}",
+                self.degree(t)
+            )));
+        }
+        let half = Q::new(1.into(), 2.into());
+        // ((1 ± c)/2)^i for i = 0..=a, dense in c.
+        let powers = |sign: &Q| -> Vec<Vec<Q>> {
+            let mut out = vec![vec![Q::one()]];
+            for _ in 0..a {
+                let last = out.last().expect("the zeroth power");
+                let mut next = vec![Q::zero(); last.len() + 1];
+                for (k, q) in last.iter().enumerate() {
+                    let hq = num::mul_q(q, &half);
+                    num::add_assign_q(&mut next[k], &hq);
+                    num::add_assign_q(&mut next[k + 1], &num::mul_q(&hq, sign));
+                }
+                out.push(next);
+            }
+            out
+        };
+        let sin_sq = powers(&-Q::one());
+        let cos_sq = powers(&Q::one());
+        let mut blocks: [Vec<Vec<(Mono, Q)>>; 2] =
+            [vec![Vec::new(); a + 1], vec![Vec::new(); a + 1]];
+        let mut work = 0usize;
+        for (j, pj) in self.coeffs_in(t).into_iter().enumerate() {
+            if pj.is_zero() {
+                continue;
+            }
+            let (e, i) = (j % 2, j / 2);
+            let (x, y) = (&sin_sq[i], &cos_sq[a - i - e]);
+            let mut h = vec![Q::zero(); x.len() + y.len() - 1];
+            for (k1, q1) in x.iter().enumerate() {
+                for (k2, q2) in y.iter().enumerate() {
+                    num::add_assign_q(&mut h[k1 + k2], &num::mul_q(q1, q2));
+                }
+            }
+            for (k, hk) in h.iter().enumerate() {
+                if hk.is_zero() {
+                    continue;
+                }
+                let hk = if e == 1 {
+                    num::mul_q(hk, &half)
+                } else {
+                    hk.clone()
+                };
+                work += pj.len();
+                blocks[e][k].extend(
+                    pj.terms
+                        .iter()
+                        .map(|(m, q)| (m.clone(), num::mul_q(q, &hk))),
+                );
+            }
+        }
+        budget.charge(work)?;
+        let mut out = Vec::new();
+        for (e, ks) in blocks.into_iter().enumerate() {
+            for (k, terms) in ks.into_iter().enumerate() {
+                if terms.is_empty() {
+                    continue;
+                }
+                let mono = Mono::var(c, k as u32).mul(&Mono::var(s, e as u32));
+                out.extend(
+                    Poly::from_terms(terms)
+                        .terms
+                        .into_iter()
+                        .map(|(m, q)| (m.mul(&mono), q)),
+                );
+            }
+        }
+        let p = Poly::from_terms(out);
+        if p.len() > budget.max_terms {
+            return Err(CasError::TooLarge(format!(
+                "a polynomial with {} terms",
+                p.len()
+            )));
+        }
+        Ok(p)
     }
 
     /// The leading coefficient in `v`.

@@ -17,6 +17,8 @@
 
 use std::collections::BTreeMap;
 
+use num_traits::Zero;
+
 use super::error::CasError;
 use super::expr::{ExprId, Func, Node};
 use super::normal::{GenKind, RatFunc};
@@ -35,6 +37,9 @@ struct Spectrum {
     terms: BTreeMap<Vec<i32>, Gauss>,
     shift: u32,
 }
+
+/// The powers `(p, q)` of `cos^p sin^q` of each angle in a monomial.
+type Powers = Vec<(u32, u32)>;
 
 /// Largest expansion (in frequencies) a monomial may have before the
 /// linearised form is given up as not compact.
@@ -236,9 +241,11 @@ impl Cas {
         // polynomials in the other generators.
         let mut cos_part: BTreeMap<Vec<i32>, Vec<(Mono, Q)>> = BTreeMap::new();
         let mut sin_part: BTreeMap<Vec<i32>, Vec<(Mono, Q)>> = BTreeMap::new();
-        let mut cache: BTreeMap<(usize, u32, u32), Option<Spectrum>> = BTreeMap::new();
+        // Terms grouped by their trigonometric monomial: each group's
+        // expansion is computed once, for all its coefficients.
+        let mut groups: BTreeMap<Powers, Vec<(Mono, &Q)>> = BTreeMap::new();
         for (m, c) in p.terms() {
-            let mut rest = Vec::new();
+            let mut rest = super::poly::Exponents::new();
             let mut powers = vec![(0u32, 0u32); n];
             for &(v, e) in &m.0 {
                 if let Some(i) = angles.iter().position(|a| a.0 == v) {
@@ -249,6 +256,11 @@ impl Cas {
                     rest.push((v, e));
                 }
             }
+            groups.entry(powers).or_default().push((Mono(rest), c));
+        }
+        let mut cache: BTreeMap<(usize, u32, u32), Option<Spectrum>> = BTreeMap::new();
+        let two = Q::from_integer(2.into());
+        for (powers, members) in groups {
             let mut spec = one_spectrum(n);
             for (i, &(pc, ps)) in powers.iter().enumerate() {
                 if pc == 0 && ps == 0 {
@@ -263,27 +275,28 @@ impl Cas {
                     return None;
                 }
             }
-            let rest = Mono(rest.into());
             let scale = Q::new(1.into(), num_bigint::BigInt::from(1) << spec.shift);
-            let two = Q::from_integer(2.into());
             for (k, g) in spec.terms {
-                let re = c * &scale * Q::from_integer(g.0.into());
-                let im = c * &scale * Q::from_integer(g.1.into());
-                if k.iter().all(|&x| x == 0) {
-                    cos_part.entry(k).or_default().push((rest.clone(), re));
-                } else if canonical_positive(&k) {
-                    if g.0 != 0 {
-                        cos_part
-                            .entry(k.clone())
-                            .or_default()
-                            .push((rest.clone(), re * &two));
-                    }
-                    if g.1 != 0 {
-                        sin_part
-                            .entry(k)
-                            .or_default()
-                            .push((rest.clone(), -(im * &two)));
-                    }
+                let zero = k.iter().all(|&x| x == 0);
+                if !zero && !canonical_positive(&k) {
+                    continue;
+                }
+                // The coefficients of cos(k·a) and of sin(k·a) per unit of c.
+                let (re, im) = if zero {
+                    (&scale * Q::from_integer(g.0.into()), Q::zero())
+                } else {
+                    (
+                        &scale * Q::from_integer(g.0.into()) * &two,
+                        -(&scale * Q::from_integer(g.1.into()) * &two),
+                    )
+                };
+                if zero || g.0 != 0 {
+                    let part = cos_part.entry(k.clone()).or_default();
+                    part.extend(members.iter().map(|(r, c)| (r.clone(), *c * &re)));
+                }
+                if !zero && g.1 != 0 {
+                    let part = sin_part.entry(k).or_default();
+                    part.extend(members.iter().map(|(r, c)| (r.clone(), *c * &im)));
                 }
             }
         }
