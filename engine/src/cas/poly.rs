@@ -968,6 +968,13 @@ pub fn gcd(a: &Poly, b: &Poly, budget: &Budget) -> Result<Poly, CasError> {
     if a == b {
         return Ok(a.primitive());
     }
+    // Half-angle denominators: a product of powers of 1 + t².
+    if let Some(units) = unit_square_powers(b) {
+        return gcd_with_unit_squares(a, &units, budget);
+    }
+    if let Some(units) = unit_square_powers(a) {
+        return gcd_with_unit_squares(b, &units, budget);
+    }
     // Degree bounds of the gcd in every variable, from images modulo a prime.
     let bounds = modular_degree_bounds(a, b, budget)?;
     let mut v = a.main_var().max(b.main_var()).expect("non-constant");
@@ -1017,6 +1024,108 @@ pub fn gcd(a: &Poly, b: &Poly, budget: &Budget) -> Result<Poly, CasError> {
     let pb = b.div_exact(&cb, budget)?.expect("content divides");
     let g = subresultant_gcd(&pa, &pb, v, budget)?;
     Ok(c.mul(&g, budget)?.primitive())
+}
+
+/// `[(v, k), …]` when `p = c · Π (1 + v²)^k` for a number `c`: how the
+/// denominators of trigonometric polynomials look in half-angle form.
+fn unit_square_powers(p: &Poly) -> Option<Vec<(Var, u32)>> {
+    let (m0, c) = p.terms.last()?;
+    if !m0.is_one() || p.len() < 2 {
+        return None;
+    }
+    // Every exponent even; the half-degree of each variable.
+    let mut ks: Vec<(Var, u32)> = Vec::new();
+    for (m, _) in &p.terms {
+        for &(v, e) in &m.0 {
+            if e % 2 != 0 {
+                return None;
+            }
+            match ks.iter_mut().find(|(w, _)| *w == v) {
+                Some((_, k)) => *k = (*k).max(e / 2),
+                None => ks.push((v, e / 2)),
+            }
+        }
+    }
+    let count = ks
+        .iter()
+        .try_fold(1usize, |n, &(_, k)| n.checked_mul(k as usize + 1))?;
+    if count != p.len() || ks.iter().any(|&(_, k)| k > 60) {
+        return None;
+    }
+    // The coefficient of Π v^(2j) must be c Π C(k, j).
+    let rows: Vec<Vec<Q>> = ks
+        .iter()
+        .map(|&(_, k)| {
+            let mut row = vec![1i64];
+            for j in 1..=k as i64 {
+                let prev = *row.last().expect("non-empty");
+                row.push(prev * (k as i64 - j + 1) / j);
+            }
+            row.into_iter().map(Q::from_i64).collect()
+        })
+        .collect();
+    for (m, q) in &p.terms {
+        let mut expected = c.clone();
+        for (i, &(v, _)) in ks.iter().enumerate() {
+            expected = num::mul_q(&expected, &rows[i][(m.degree(v) / 2) as usize]);
+        }
+        if expected != *q {
+            return None;
+        }
+    }
+    ks.sort_unstable();
+    Some(ks)
+}
+
+/// `gcd(a, Π (1 + v²)^k)`: each `1 + v²` is irreducible, so the gcd is the
+/// product of the powers of each that divide `a`, found by division after a
+/// test modulo P at `v = i` (where a multiple of `1 + v²` vanishes).
+fn gcd_with_unit_squares(
+    a: &Poly,
+    units: &[(Var, u32)],
+    budget: &Budget,
+) -> Result<Poly, CasError> {
+    let res: Option<Vec<u64>> = a.terms().iter().map(|(_, c)| q_mod(c)).collect();
+    let points = res.as_ref().and_then(|r| PointImages::new(a, r, 0));
+    let mut g = Poly::one();
+    for &(v, k) in units {
+        let unit = Poly::from_terms(vec![(Mono::var(v, 2), Q::one()), (Mono::one(), Q::one())]);
+        let mut rest: Option<Poly> = None;
+        for _ in 0..k {
+            let cur = rest.as_ref().unwrap_or(a);
+            // Only the first test has its images ready; later ones divide.
+            if rest.is_none() {
+                if let Some(pts) = &points {
+                    if !vanishes_at_i(&pts.image(v)) {
+                        break;
+                    }
+                }
+            }
+            match cur.div_exact(&unit, budget)? {
+                Some(q) => {
+                    g = g.mul(&unit, budget)?;
+                    rest = Some(q);
+                }
+                None => break,
+            }
+        }
+    }
+    Ok(g)
+}
+
+/// Whether the univariate polynomial with coefficients `c` (modulo P)
+/// vanishes at `i`, the root of `1 + v²`: `Σ c_j i^j = 0`.
+fn vanishes_at_i(c: &[u64]) -> bool {
+    let (mut re, mut im) = (0u64, 0u64);
+    for (j, &x) in c.iter().enumerate() {
+        match j % 4 {
+            0 => re = addmod(re, x),
+            1 => im = addmod(im, x),
+            2 => re = addmod(re, P - x),
+            _ => im = addmod(im, P - x),
+        }
+    }
+    re == 0 && im == 0
 }
 
 // ----- Images modulo a prime ------------------------------------------------
@@ -1088,38 +1197,84 @@ fn point_value(v: Var, k: u64) -> u64 {
     (z ^ (z >> 31)) % P
 }
 
-/// The univariate image in `v` of a polynomial whose coefficients have
-/// residues `res`, with the other variables at `point_value(·, k)`.
-fn image(p: &Poly, res: &[u64], v: Var, k: u64) -> Vec<u64> {
-    let mut out = vec![0u64; p.degree(v) as usize + 1];
-    // Powers of each variable's point value, computed once.
-    let mut powers: Vec<(Var, Vec<u64>)> = Vec::new();
-    for ((m, _), &c) in p.terms().iter().zip(res) {
-        let mut t = c;
-        let mut d = 0;
-        for &(w, e) in &m.0 {
-            if w == v {
-                d = e;
-            } else {
-                let i = match powers.iter().position(|(x, _)| *x == w) {
-                    Some(i) => i,
-                    None => {
-                        powers.push((w, vec![1, point_value(w, k)]));
-                        powers.len() - 1
-                    }
-                };
-                let pw = &mut powers[i].1;
+/// Univariate images of one polynomial at one point: every variable but
+/// the kept one at `point_value(·, k)`.
+///
+/// Each term's value with every variable substituted is computed once;
+/// the image in `v` then divides `v`'s value back out of each term (by a
+/// power of its inverse), so taking the images in all the variables costs
+/// one pass over the terms per variable rather than one per variable and
+/// factor.
+struct PointImages<'a> {
+    p: &'a Poly,
+    /// Each term's residue times all its variables' values.
+    full: Vec<u64>,
+    /// The variables, ascending, with their values' inverses.
+    inverses: Vec<(Var, u64)>,
+}
+
+impl<'a> PointImages<'a> {
+    /// `None` when a variable's value happens to be 0 modulo P.
+    fn new(p: &'a Poly, res: &[u64], k: u64) -> Option<PointImages<'a>> {
+        let vars = p.vars();
+        let values: Vec<u64> = vars.iter().map(|&v| point_value(v, k)).collect();
+        if values.contains(&0) {
+            return None;
+        }
+        let mut powers: Vec<Vec<u64>> = values.iter().map(|&x| vec![1, x]).collect();
+        let mut full = Vec::with_capacity(p.len());
+        for ((m, _), &c) in p.terms().iter().zip(res) {
+            let mut t = c;
+            for &(w, e) in &m.0 {
+                let i = vars.binary_search(&w).expect("a variable of p");
+                let pw = &mut powers[i];
                 while pw.len() <= e as usize {
                     let next = mulmod(*pw.last().expect("non-empty"), pw[1]);
                     pw.push(next);
                 }
                 t = mulmod(t, pw[e as usize]);
             }
+            full.push(t);
         }
-        let s = out[d as usize] + t;
-        out[d as usize] = if s >= P { s - P } else { s };
+        let inverses = vars
+            .into_iter()
+            .zip(values)
+            .map(|(v, x)| (v, invmod(x)))
+            .collect();
+        Some(PointImages { p, full, inverses })
     }
-    out
+
+    /// The image in `v`, as coefficients by degree in `v`.
+    fn image(&self, v: Var) -> Vec<u64> {
+        let mut out = vec![0u64; self.p.degree(v) as usize + 1];
+        let inv = match self.inverses.binary_search_by_key(&v, |&(w, _)| w) {
+            Ok(i) => self.inverses[i].1,
+            Err(_) => {
+                // v does not occur: the image is the constant sum.
+                out[0] = self.full.iter().fold(0, |a, &t| addmod(a, t));
+                return out;
+            }
+        };
+        let mut inv_powers = vec![1u64, inv];
+        for ((m, _), &t) in self.p.terms().iter().zip(&self.full) {
+            let e = m.degree(v) as usize;
+            while inv_powers.len() <= e {
+                let next = mulmod(*inv_powers.last().expect("non-empty"), inv);
+                inv_powers.push(next);
+            }
+            out[e] = addmod(out[e], mulmod(t, inv_powers[e]));
+        }
+        out
+    }
+}
+
+fn addmod(a: u64, b: u64) -> u64 {
+    let s = a + b;
+    if s >= P {
+        s - P
+    } else {
+        s
+    }
 }
 
 fn trim(p: &mut Vec<u64>) {
@@ -1179,12 +1334,21 @@ fn modular_degree_bounds(
     vars.sort_unstable();
     vars.dedup();
     let mut out = Vec::with_capacity(vars.len());
+    // The images at up to three points, each built when first needed.
+    let mut points: Vec<Option<(PointImages<'_>, PointImages<'_>)>> = Vec::new();
     'var: for v in vars {
         let (da, db) = (a.degree(v) as usize, b.degree(v) as usize);
         budget.charge((a.len() + b.len()) * 8 + (da + 1) * (db + 1))?;
         for k in 0..3 {
-            let ia = image(a, &ra, v, k);
-            let ib = image(b, &rb, v, k);
+            if points.len() <= k {
+                let pa = PointImages::new(a, &ra, k as u64);
+                let pb = PointImages::new(b, &rb, k as u64);
+                points.push(pa.zip(pb));
+            }
+            let Some((pa, pb)) = &points[k] else {
+                continue;
+            };
+            let (ia, ib) = (pa.image(v), pb.image(v));
             if ia[da] == 0 || ib[db] == 0 {
                 continue;
             }
@@ -1210,17 +1374,29 @@ fn certified_square_free(p: &Poly) -> bool {
     else {
         return false;
     };
-    p.vars().into_iter().all(|v| {
+    // The second point is built only if the first leaves a variable unproved.
+    let mut points: Vec<Option<PointImages<'_>>> = Vec::with_capacity(2);
+    'var: for v in p.vars() {
         let d = p.degree(v) as usize;
-        (0..2).any(|k| {
-            let im = image(p, &res, v, k);
+        for k in 0..2 {
+            if points.len() <= k {
+                points.push(PointImages::new(p, &res, k as u64));
+            }
+            let Some(pts) = &points[k] else {
+                continue;
+            };
+            let im = pts.image(v);
             if im[d] == 0 {
-                return false;
+                continue;
             }
             let der: Vec<u64> = (1..=d).map(|i| mulmod(im[i], i as u64 % P)).collect();
-            uni_gcd_degree(im, der) == 0
-        })
-    })
+            if uni_gcd_degree(im, der) == 0 {
+                continue 'var;
+            }
+        }
+        return false;
+    }
+    true
 }
 
 /// The least common multiple of two polynomials (primitive, up to the
