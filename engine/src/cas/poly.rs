@@ -378,13 +378,28 @@ impl Poly {
 
     /// Every variable that occurs, ascending.
     pub fn vars(&self) -> Vec<Var> {
-        let mut vs: Vec<Var> = self
-            .terms
-            .iter()
-            .flat_map(|(m, _)| m.0.iter().map(|&(v, _)| v))
-            .collect();
-        vs.sort_unstable();
-        vs.dedup();
+        // A bit per variable below 128 (nearly all), so no sort of every
+        // occurrence; the rest, if any, sorted.
+        let mut low = 0u128;
+        let mut high: Vec<Var> = Vec::new();
+        for (m, _) in &self.terms {
+            for &(v, _) in &m.0 {
+                if v < 128 {
+                    low |= 1 << v;
+                } else {
+                    high.push(v);
+                }
+            }
+        }
+        let mut vs: Vec<Var> = Vec::with_capacity(low.count_ones() as usize + high.len());
+        while low != 0 {
+            let v = low.trailing_zeros();
+            vs.push(v);
+            low &= low - 1;
+        }
+        high.sort_unstable();
+        high.dedup();
+        vs.extend(high);
         vs
     }
 
@@ -407,6 +422,23 @@ impl Poly {
                 .map(|(m, d)| (m.clone(), num::mul_q(d, c)))
                 .collect(),
         }
+    }
+
+    /// The sum of many polynomials, merged in pairs: each term moves about
+    /// `log₂ parts` times, and nothing is sorted.
+    pub fn sum(mut parts: Vec<Poly>) -> Poly {
+        while parts.len() > 1 {
+            let mut next = Vec::with_capacity(parts.len().div_ceil(2));
+            let mut it = parts.into_iter();
+            while let Some(a) = it.next() {
+                next.push(match it.next() {
+                    Some(b) => merge_sum(a, b),
+                    None => a,
+                });
+            }
+            parts = next;
+        }
+        parts.pop().unwrap_or_default()
     }
 
     /// `c * m * self`.
@@ -570,7 +602,15 @@ impl Poly {
             let (e, rest) = m.split(v);
             parts[e as usize].push((rest, c.clone()));
         }
-        parts.into_iter().map(Poly::from_terms).collect()
+        // The order is lexicographic, and terms of one part agree in `v`:
+        // without it they keep their order, and stay distinct.
+        parts
+            .into_iter()
+            .map(|terms| {
+                debug_assert!(terms.windows(2).all(|w| w[0].0 > w[1].0));
+                Poly { terms }
+            })
+            .collect()
     }
 
     /// `Σ_j p_j tʲ / (1 + t²)^a`, for `self = Σ_j p_j tʲ` of degree at most
@@ -614,8 +654,8 @@ impl Poly {
         };
         let sin_sq = powers(&-Q::one());
         let cos_sq = powers(&Q::one());
-        let mut blocks: [Vec<Vec<(Mono, Q)>>; 2] =
-            [vec![Vec::new(); a + 1], vec![Vec::new(); a + 1]];
+        // blocks[e][k]: the scaled coefficients that multiply cᵏ sᵉ.
+        let mut blocks: [Vec<Vec<Poly>>; 2] = [vec![Vec::new(); a + 1], vec![Vec::new(); a + 1]];
         let mut work = 0usize;
         for (j, pj) in self.coeffs_in(t).into_iter().enumerate() {
             if pj.is_zero() {
@@ -639,30 +679,29 @@ impl Poly {
                     hk.clone()
                 };
                 work += pj.len();
-                blocks[e][k].extend(
-                    pj.terms
-                        .iter()
-                        .map(|(m, q)| (m.clone(), num::mul_q(q, &hk))),
-                );
+                blocks[e][k].push(pj.scale(&hk));
             }
         }
         budget.charge(work)?;
-        let mut out = Vec::new();
+        // Each block times its monomial stays sorted, so the sums are merges.
+        let mut parts = Vec::new();
         for (e, ks) in blocks.into_iter().enumerate() {
-            for (k, terms) in ks.into_iter().enumerate() {
-                if terms.is_empty() {
+            for (k, ps) in ks.into_iter().enumerate() {
+                if ps.is_empty() {
                     continue;
                 }
                 let mono = Mono::var(c, k as u32).mul(&Mono::var(s, e as u32));
-                out.extend(
-                    Poly::from_terms(terms)
+                let block = Poly::sum(ps);
+                parts.push(Poly {
+                    terms: block
                         .terms
                         .into_iter()
-                        .map(|(m, q)| (m.mul(&mono), q)),
-                );
+                        .map(|(m, q)| (m.mul(&mono), q))
+                        .collect(),
+                });
             }
         }
-        let p = Poly::from_terms(out);
+        let p = Poly::sum(parts);
         if p.len() > budget.max_terms {
             return Err(CasError::TooLarge(format!(
                 "a polynomial with {} terms",
@@ -925,6 +964,34 @@ fn heap_mul(a: &Poly, b: &Poly) -> Poly {
     }
     if out.last().is_some_and(|(_, lc)| lc.is_zero()) {
         out.pop();
+    }
+    Poly { terms: out }
+}
+
+/// `a + b`, moving the terms rather than copying them.
+fn merge_sum(a: Poly, b: Poly) -> Poly {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let mut a = a.terms.into_iter().peekable();
+    let mut b = b.terms.into_iter().peekable();
+    loop {
+        let order = match (a.peek(), b.peek()) {
+            (Some(x), Some(y)) => x.0.cmp(&y.0),
+            (Some(_), None) => Ordering::Greater,
+            (None, Some(_)) => Ordering::Less,
+            (None, None) => break,
+        };
+        match order {
+            Ordering::Greater => out.extend(a.next()),
+            Ordering::Less => out.extend(b.next()),
+            Ordering::Equal => {
+                let (m, c) = a.next().expect("peeked");
+                let (_, d) = b.next().expect("peeked");
+                let s = num::add_q(&c, &d);
+                if !s.is_zero() {
+                    out.push((m, s));
+                }
+            }
+        }
     }
     Poly { terms: out }
 }
