@@ -543,25 +543,20 @@ def derive(M):
     state, inputs = list(g), []
     rdot = {}
     accel = {}
+
+    def free_input(c):
+        u = sp.Symbol("u_" + c, real=True)
+        S[u.name] = u
+        inputs.append(u)
+        return u
+
     for c, rs, rv in zip(M.snames, r, rd):
         mode, law = M.drives[c]
         if mode == "velocity":
-            if law is None:
-                u = sp.Symbol("u_" + c, real=True)
-                S[u.name] = u
-                inputs.append(u)
-                rdot[rv] = u
-            else:
-                rdot[rv] = law
+            rdot[rv] = free_input(c) if law is None else law
         elif mode == "acceleration":
             rdot[rv] = rv
-            if law is None:
-                u = sp.Symbol("u_" + c, real=True)
-                S[u.name] = u
-                inputs.append(u)
-                accel[c] = u
-            else:
-                accel[c] = law
+            accel[c] = free_input(c) if law is None else law
         else:
             raise NotImplementedError("drive mode %s" % mode)
     rdv = sp.Matrix([rdot[v] for v in rd])

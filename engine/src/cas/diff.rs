@@ -166,24 +166,43 @@ impl Cas {
         if let Some(&r) = memo.get(&e) {
             return r;
         }
+        // A node none of whose children changed is itself, already canonical.
         let r = match self.node(e).clone() {
             Node::Num(_) | Node::Pi | Node::Sym(_) => e,
             Node::Add(xs) => {
-                let ys: Vec<ExprId> = xs.iter().map(|&t| self.subst_rec(t, table, memo)).collect();
-                self.add(&ys)
+                let ys: smallvec::SmallVec<[ExprId; 8]> =
+                    xs.iter().map(|&t| self.subst_rec(t, table, memo)).collect();
+                if *ys == *xs {
+                    e
+                } else {
+                    self.add(&ys)
+                }
             }
             Node::Mul(xs) => {
-                let ys: Vec<ExprId> = xs.iter().map(|&t| self.subst_rec(t, table, memo)).collect();
-                self.mul(&ys)
+                let ys: smallvec::SmallVec<[ExprId; 8]> =
+                    xs.iter().map(|&t| self.subst_rec(t, table, memo)).collect();
+                if *ys == *xs {
+                    e
+                } else {
+                    self.mul(&ys)
+                }
             }
             Node::Pow(b, p) => {
                 let nb = self.subst_rec(b, table, memo);
                 let np = self.subst_rec(p, table, memo);
-                self.pow(nb, np)
+                if (nb, np) == (b, p) {
+                    e
+                } else {
+                    self.pow(nb, np)
+                }
             }
             Node::Func(f, a) => {
                 let na = self.subst_rec(a, table, memo);
-                self.func(f, na)
+                if na == a {
+                    e
+                } else {
+                    self.func(f, na)
+                }
             }
         };
         memo.insert(e, r);

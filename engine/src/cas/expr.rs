@@ -49,7 +49,7 @@ impl fmt::Debug for ExprId {
 #[derive(Clone, PartialEq, Eq, Hash, Debug, PartialOrd, Ord)]
 pub struct Symbol {
     /// The name as written, without primes.
-    pub name: Box<str>,
+    pub name: std::sync::Arc<str>,
     /// How many time derivatives (primes) the symbol carries.
     pub primes: u8,
 }
@@ -150,9 +150,9 @@ pub enum Node {
     /// A symbol (parameter, coordinate, velocity, time).
     Sym(Symbol),
     /// A sum of at least two terms, sorted, with like terms combined.
-    Add(Box<[ExprId]>),
+    Add(std::sync::Arc<[ExprId]>),
     /// A product of at least two factors, sorted, numeric coefficient first.
-    Mul(Box<[ExprId]>),
+    Mul(std::sync::Arc<[ExprId]>),
     /// `base ^ exponent`.
     Pow(ExprId, ExprId),
     /// An elementary function applied to an argument.
@@ -187,9 +187,26 @@ pub struct Arena {
     index: hashbrown::HashTable<(u64, ExprId)>,
 }
 
+/// Scratch lists of terms or factors, inline while short.
+type Terms = smallvec::SmallVec<[ExprId; 8]>;
+
 fn hash_node(node: &Node) -> u64 {
     use std::hash::BuildHasher;
-    rustc_hash::FxBuildHasher.hash_one(node)
+    match node {
+        Node::Add(xs) => hash_seq(true, xs),
+        Node::Mul(xs) => hash_seq(false, xs),
+        _ => rustc_hash::FxBuildHasher.hash_one(node),
+    }
+}
+
+/// The hash of `Add(xs)` (or `Mul(xs)`), from the borrowed terms: a sum or
+/// product is looked up before its terms are copied into a node.
+fn hash_seq(add: bool, xs: &[ExprId]) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = rustc_hash::FxHasher::default();
+    h.write_u8(if add { 6 } else { 5 });
+    xs.hash(&mut h);
+    h.finish()
 }
 
 impl Arena {
@@ -224,6 +241,32 @@ impl Arena {
         {
             return id;
         }
+        let id = ExprId(u32::try_from(self.nodes.len()).expect("arena exceeds u32 nodes"));
+        self.nodes.push(node);
+        self.index.insert_unique(hash, (hash, id), |&(h, _)| h);
+        id
+    }
+
+    /// Interns `Add(xs)` (or `Mul(xs)`), canonical already, allocating only
+    /// when the node is new.
+    fn intern_seq(&mut self, add: bool, xs: &[ExprId]) -> ExprId {
+        let hash = hash_seq(add, xs);
+        let nodes = &self.nodes;
+        if let Some(&(_, id)) = self.index.find(hash, |&(h, id)| {
+            h == hash
+                && match &nodes[id.index()] {
+                    Node::Add(ys) => add && **ys == *xs,
+                    Node::Mul(ys) => !add && **ys == *xs,
+                    _ => false,
+                }
+        }) {
+            return id;
+        }
+        let node = if add {
+            Node::Add(xs.into())
+        } else {
+            Node::Mul(xs.into())
+        };
         let id = ExprId(u32::try_from(self.nodes.len()).expect("arena exceeds u32 nodes"));
         self.nodes.push(node);
         self.index.insert_unique(hash, (hash, id), |&(h, _)| h);
@@ -390,8 +433,9 @@ impl Arena {
     pub fn add(&mut self, terms: &[ExprId]) -> ExprId {
         // Flatten and split every term into coefficient × rest.
         let mut constant = Q::zero();
-        let mut parts: Vec<(ExprId, Q)> = Vec::with_capacity(terms.len());
-        let mut stack: Vec<ExprId> = terms.iter().rev().copied().collect();
+        let mut parts: smallvec::SmallVec<[(ExprId, Q); 8]> =
+            smallvec::SmallVec::with_capacity(terms.len());
+        let mut stack: Terms = terms.iter().rev().copied().collect();
         while let Some(t) = stack.pop() {
             match self.node(t) {
                 Node::Num(q) => constant += q,
@@ -404,14 +448,15 @@ impl Arena {
         }
         // Combine like terms: sort by id to group, then fold.
         parts.sort_by_key(|p| p.0);
-        let mut combined: Vec<(ExprId, Q)> = Vec::with_capacity(parts.len());
+        let mut combined: smallvec::SmallVec<[(ExprId, Q); 8]> =
+            smallvec::SmallVec::with_capacity(parts.len());
         for (rest, c) in parts {
             match combined.last_mut() {
                 Some((r, acc)) if *r == rest => *acc += c,
                 _ => combined.push((rest, c)),
             }
         }
-        let mut out: Vec<ExprId> = Vec::with_capacity(combined.len() + 1);
+        let mut out: Terms = Terms::with_capacity(combined.len() + 1);
         for (rest, c) in combined {
             if c.is_zero() {
                 continue;
@@ -432,7 +477,7 @@ impl Arena {
             1 => out[0],
             _ => {
                 out.sort_by(|&a, &b| self.cmp_terms(a, b));
-                self.intern(Node::Add(out.into_boxed_slice()))
+                self.intern_seq(true, &out)
             }
         }
     }
@@ -442,11 +487,11 @@ impl Arena {
         if let Node::Mul(xs) = self.node(t) {
             if let Node::Num(c) = self.node(xs[0]) {
                 let c = c.clone();
-                let rest: Vec<ExprId> = xs[1..].to_vec();
+                let rest: Terms = xs[1..].iter().copied().collect();
                 let rest = if rest.len() == 1 {
                     rest[0]
                 } else {
-                    self.intern(Node::Mul(rest.into_boxed_slice()))
+                    self.intern_seq(false, &rest)
                 };
                 return (c, rest);
             }
@@ -456,20 +501,21 @@ impl Arena {
 
     /// `c * rest` where `c` is a number and `rest` an already canonical term.
     fn mul_raw(&mut self, c: ExprId, rest: ExprId) -> ExprId {
-        let mut xs = vec![c];
+        let mut xs: Terms = smallvec::smallvec![c];
         match self.node(rest) {
             Node::Mul(fs) => xs.extend(fs.iter().copied()),
             _ => xs.push(rest),
         }
-        self.intern(Node::Mul(xs.into_boxed_slice()))
+        self.intern_seq(false, &xs)
     }
 
     /// A canonical product.
     pub fn mul(&mut self, factors: &[ExprId]) -> ExprId {
         let mut coeff = Q::one();
         // (base, exponent) pairs.
-        let mut parts: Vec<(ExprId, ExprId)> = Vec::with_capacity(factors.len());
-        let mut stack: Vec<ExprId> = factors.iter().rev().copied().collect();
+        let mut parts: smallvec::SmallVec<[(ExprId, ExprId); 8]> =
+            smallvec::SmallVec::with_capacity(factors.len());
+        let mut stack: Terms = factors.iter().rev().copied().collect();
         while let Some(f) = stack.pop() {
             match self.node(f) {
                 Node::Num(q) => {
@@ -495,9 +541,9 @@ impl Arena {
             }
         }
         parts.sort_by_key(|p| p.0);
-        let mut out: Vec<ExprId> = Vec::with_capacity(parts.len() + 1);
+        let mut out: Terms = Terms::with_capacity(parts.len() + 1);
         let mut renormalise = false;
-        let mut exps: Vec<ExprId> = Vec::new();
+        let mut exps: Terms = Terms::new();
         let mut i = 0;
         while i < parts.len() {
             // The run of factors with the same base; their exponents add.
@@ -550,7 +596,7 @@ impl Arena {
             let c = self.num(coeff);
             out.insert(0, c);
         }
-        self.intern(Node::Mul(out.into_boxed_slice()))
+        self.intern_seq(false, &out)
     }
 
     /// A canonical power.
