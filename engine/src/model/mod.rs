@@ -210,17 +210,10 @@ pub struct Model {
 /// depth times binding depth, both bounded) can overflow it.
 const CHECK_STACK: usize = 256 << 20;
 
-/// Runs `f` on a thread with [`CHECK_STACK`] of stack.
-fn with_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
-    std::thread::scope(|s| {
-        std::thread::Builder::new()
-            .name("routh-check".into())
-            .stack_size(CHECK_STACK)
-            .spawn_scoped(s, f)
-            .expect("spawn the checking thread")
-            .join()
-            .unwrap_or_else(|p| std::panic::resume_unwind(p))
-    })
+/// Runs `f` with [`CHECK_STACK`] of stack: on a fresh stack segment of the
+/// calling thread unless that much is left already (no thread is spawned).
+fn with_stack<T>(f: impl FnOnce() -> T) -> T {
+    stacker::maybe_grow(CHECK_STACK, CHECK_STACK, f)
 }
 
 /// Reads, parses and checks a model file.
