@@ -241,6 +241,11 @@ impl Arena {
         {
             return id;
         }
+        self.insert_new(hash, node)
+    }
+
+    /// Stores a node known not to be in the arena yet.
+    fn insert_new(&mut self, hash: u64, node: Node) -> ExprId {
         let id = ExprId(u32::try_from(self.nodes.len()).expect("arena exceeds u32 nodes"));
         self.nodes.push(node);
         self.index.insert_unique(hash, (hash, id), |&(h, _)| h);
@@ -267,10 +272,7 @@ impl Arena {
         } else {
             Node::Mul(xs.into())
         };
-        let id = ExprId(u32::try_from(self.nodes.len()).expect("arena exceeds u32 nodes"));
-        self.nodes.push(node);
-        self.index.insert_unique(hash, (hash, id), |&(h, _)| h);
-        id
+        self.insert_new(hash, node)
     }
 
     /// Interns `f(arg)` without folding (for kernels of the normal form).
