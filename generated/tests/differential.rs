@@ -242,7 +242,7 @@ fn check_point<M: Reduced>(
         Connection::Stokes,
         Connection::Nonholonomic,
     ] {
-        let want = r.red.curvature.get(kind.name());
+        let want = r.red.curvature.get(&kind);
         for ((i, jj), vals) in want.into_iter().flatten() {
             let got = model.curvature(kind, &rs, *i, *jj);
             prop_assert!(

@@ -1,9 +1,14 @@
 //! routh: a compiler for geometric mechanics.
 //!
-//! This crate is what users depend on: the engine ([`routh_engine`], whose
-//! modules it re-exports) and the `#[derive(Reduced)]` macro, which
-//! implements the [`Reduced`] trait for a parameter struct from a model
-//! file at compile time.
+//! This crate is what users depend on: the runtime ([`Reduced`], the
+//! vector types, the solvers and [`simulate::Simulation`]) and the
+//! `#[derive(Reduced)]` macro, which implements the [`Reduced`] trait for a
+//! parameter struct from a model file at compile time. A crate that only
+//! derives models compiles nothing else at run time. With the `engine`
+//! feature it also re-exports the compiler (`routh::model`, `routh::cas`,
+//! `routh::mechanics`, `routh::codegen`, [`Interpreted`](crate) …) and the
+//! analysis (`routh::curvature`, `routh::gait`, …), for tools that load
+//! model files themselves.
 //!
 //! ```
 //! # #![allow(non_snake_case)]
@@ -43,7 +48,14 @@
 //!
 //! The model path is relative to the crate's directory.
 
-pub use routh_engine::*;
+#![cfg_attr(not(feature = "std"), no_std)]
+
+pub use routh_runtime::*;
+
+#[cfg(feature = "engine")]
+pub use routh_analysis::{controllability, curvature, flows, gait, simulate};
+#[cfg(feature = "engine")]
+pub use routh_compiler::{cas, codegen, diag, interpret, mechanics, model, syntax, Interpreted};
 /// Implements [`Reduced`] for a parameter struct from a model file; see
 /// the crate documentation.
 pub use routh_macros::Reduced;

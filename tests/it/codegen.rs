@@ -2,7 +2,12 @@
 //! model is snapshot-tested (so code generation changes are reviewed like
 //! code), deterministic, valid Rust, and as cheap as the lowering promises.
 
-use routh::codegen::{format, generate_model, type_name, Options};
+use routh::codegen::{generate_model, type_name, Options};
+
+/// Generated items as a Rust file, as `routh codegen` prints them.
+fn format(tokens: &proc_macro2::TokenStream) -> String {
+    prettyplease::unparse(&syn::parse2::<syn::File>(tokens.clone()).expect("generated code parses"))
+}
 use routh::model::load;
 
 use crate::models::{models_dir, BUNDLED};
@@ -39,7 +44,7 @@ fn right_hand_sides_cost_what_a_careful_hand_writes() {
     for (name, hand) in [("beanie_damped_a", 27), ("car_on_ice", 47)] {
         let m = load(models_dir().join(format!("{name}.model"))).unwrap();
         let g = generate_model(&m, &Options::new("M")).unwrap();
-        let rhs = g.ops.iter().find(|(f, _)| f == "rhs").unwrap().1;
+        let rhs = g.programs.ops.iter().find(|(f, _)| *f == "rhs").unwrap().1;
         assert!(
             rhs.total() <= hand,
             "{name}: {} operations, the hand-written reference has {hand}",

@@ -211,7 +211,7 @@ fn the_swimmer_connection_is_eqs_278_279() {
     );
     let a2 = format!("-5*c^3*(5*rho_f + rho_s)*sin(beta + phi)/{d}");
     same_matrix(&mut r, &a, &[&[&a1, &a2]], "A_mech");
-    assert!(r.curvature.contains_key("mechanical"));
+    assert!(r.curvature.contains_key(&routh::Connection::Mechanical));
 }
 
 #[test]
@@ -470,14 +470,11 @@ fn curvature_is_the_definition() {
     // the connection directly, for every connection of every bundled model.
     for name in BUNDLED {
         let (m, mut r) = derive(name);
-        let conns = [
-            ("mechanical", r.mechanical_connection.clone()),
-            ("stokes", r.stokes_connection.clone()),
-            ("nonholonomic", r.nonholonomic_connection.clone()),
-        ];
-        for (key, conn) in conns {
-            let Some(a) = conn else { continue };
-            let curv = r.curvature.get(key).cloned().unwrap_or_default();
+        for key in routh::Connection::ALL {
+            let Some(a) = r.connection(key).cloned() else {
+                continue;
+            };
+            let curv = r.curvature.get(&key).cloned().unwrap_or_default();
             assert_eq!(curv.is_empty(), m.shape_coords.len() < 2, "{name} {key}");
             for ((i, j), v) in curv {
                 let ri = routh::cas::Symbol::new(&m.shape_coords[i], 0);

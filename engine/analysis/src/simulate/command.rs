@@ -1,0 +1,331 @@
+//! `routh simulate`: a model file simulated from command-line settings.
+//!
+//! The settings are strings as the user typed them — `NAME=VALUE`
+//! parameters, `NAME=VALUE` and `NAME'=VALUE` initial conditions, and
+//! `NAME'=EXPR`, `NAME''=EXPR` or `tau_NAME=EXPR` inputs — and every error
+//! names the setting at fault. Inputs replace the model's drive of that
+//! shape coordinate: they are written as a model that extends the file
+//! (`drive NAME acceleration = EXPR`), so they are checked exactly as a
+//! model file's laws are, and may use `t`, the coordinates, their
+//! velocities and the parameters.
+
+use std::path::Path;
+
+use nalgebra::DVector;
+
+use super::ode::{Method, Options};
+use super::{Simulation, Trajectory};
+use routh_compiler::cas::{Cas, Symbol};
+use routh_compiler::interpret::Interpreted;
+use routh_compiler::model::{self, Model};
+use routh_compiler::syntax::parse_expr;
+
+/// What to simulate, as given on the command line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Request {
+    /// `NAME=VALUE` parameter settings.
+    pub params: Vec<String>,
+    /// `NAME=VALUE` (coordinate) and `NAME'=VALUE` (velocity) initial
+    /// conditions; unset ones are zero.
+    pub init: Vec<String>,
+    /// `NAME'=EXPR`, `NAME''=EXPR` or `tau_NAME=EXPR` drives.
+    pub inputs: Vec<String>,
+    /// The end time.
+    pub t_end: f64,
+    /// The number of samples from 0 to `t_end`.
+    pub samples: usize,
+    /// Solver options.
+    pub options: Options,
+}
+
+impl Default for Request {
+    fn default() -> Self {
+        Request {
+            params: Vec::new(),
+            init: Vec::new(),
+            inputs: Vec::new(),
+            t_end: 10.0,
+            samples: 201,
+            options: Options::default(),
+        }
+    }
+}
+
+/// The solver named on the command line (`rk4`, `dopri5`, `rodas4`);
+/// `step` is RK4's step (default: a thousandth of the time span).
+pub fn method(name: &str, step: Option<f64>, t_end: f64) -> Result<Method, String> {
+    match name.to_ascii_lowercase().as_str() {
+        "rk4" => Ok(Method::Rk4 {
+            step: step.unwrap_or(t_end / 1000.0),
+        }),
+        "dopri5" | "dp5" => Ok(Method::Dopri5),
+        "rodas4" | "stiff" => Ok(Method::Rodas4),
+        other => Err(format!(
+            "error: unknown solver `{other}` (the solvers: rk4, dopri5, rodas4)"
+        )),
+    }
+}
+
+/// Why a model file could not be simulated, by what is at fault; its
+/// `Display` is the message.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Error {
+    /// A setting (`--param`, `--init`, `--input`, the time span).
+    Setting(String),
+    /// The model file cannot be read or does not check.
+    Model(String),
+    /// The model cannot be reduced, or the integration failed.
+    Run(String),
+}
+
+impl std::fmt::Display for Error {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Error::Setting(m) | Error::Model(m) | Error::Run(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+/// A simulated model file.
+pub struct Outcome {
+    /// The trajectory.
+    pub trajectory: Trajectory,
+    /// The model as simulated (with the inputs as its drives).
+    pub model: Model,
+    /// Free inputs left at zero.
+    pub zero_inputs: Vec<String>,
+}
+
+/// One drive given by `--input`.
+#[derive(Debug, PartialEq)]
+struct InputSpec {
+    coordinate: String,
+    mode: &'static str,
+    law: String,
+}
+
+fn split_setting<'a>(flag: &str, s: &'a str) -> Result<(&'a str, &'a str), String> {
+    match s.split_once('=') {
+        Some((l, r)) if !l.trim().is_empty() && !r.trim().is_empty() => Ok((l.trim(), r.trim())),
+        _ => Err(format!("error: {flag} `{s}` is not of the form NAME=VALUE")),
+    }
+}
+
+fn parse_input(s: &str, shape: &[String]) -> Result<InputSpec, String> {
+    let (lhs, law) = split_setting("--input", s)?;
+    let (coordinate, mode) = if let Some(c) = lhs.strip_suffix("''") {
+        (c, "acceleration")
+    } else if let Some(c) = lhs.strip_suffix('\'') {
+        (c, "velocity")
+    } else if let Some(c) = lhs.strip_prefix("tau_") {
+        (c, "torque")
+    } else {
+        return Err(format!(
+            "error: --input `{s}`: write `{lhs}'=EXPR` (velocity), `{lhs}''=EXPR` (acceleration) or `tau_{lhs}=EXPR` (torque)"
+        ));
+    };
+    if !shape.iter().any(|c| c == coordinate) {
+        return Err(format!(
+            "error: --input `{s}`: `{coordinate}` is not a shape coordinate of the model (its shape coordinates: {})",
+            shape.join(", ")
+        ));
+    }
+    Ok(InputSpec {
+        coordinate: coordinate.to_string(),
+        mode,
+        law: law.to_string(),
+    })
+}
+
+/// A number, or a constant expression such as `pi/4`.
+fn parse_value(flag: &str, setting: &str, v: &str) -> Result<f64, String> {
+    if let Ok(x) = v.parse::<f64>() {
+        if x.is_finite() {
+            return Ok(x);
+        }
+    }
+    let mut cas = Cas::new();
+    let bad = || format!("error: {flag} `{setting}`: `{v}` is not a finite number");
+    let e = parse_expr(&mut cas, v).map_err(|_| bad())?;
+    let x = cas.eval(e, &|_: &Symbol| None).map_err(|_| bad())?;
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(bad())
+    }
+}
+
+/// Loads the model at `path` with the request's inputs as its drives.
+pub fn load(path: &Path, inputs: &[String]) -> Result<Model, Error> {
+    let base = model::load(path).map_err(|d| Error::Model(d.to_string()))?;
+    if inputs.is_empty() {
+        return Ok(base);
+    }
+    with_inputs(path, base, inputs).map_err(Error::Setting)
+}
+
+/// `base`, the model at `path`, with `inputs` as its drives.
+fn with_inputs(path: &Path, base: Model, inputs: &[String]) -> Result<Model, String> {
+    let specs: Vec<InputSpec> = inputs
+        .iter()
+        .map(|s| parse_input(s, &base.shape_coords))
+        .collect::<Result<_, _>>()?;
+    for (i, a) in specs.iter().enumerate() {
+        if specs[..i].iter().any(|b| b.coordinate == a.coordinate) {
+            return Err(format!(
+                "error: --input gives `{}` twice ({} and {})",
+                a.coordinate,
+                inputs[specs[..i]
+                    .iter()
+                    .position(|b| b.coordinate == a.coordinate)
+                    .unwrap_or(0)],
+                inputs[i]
+            ));
+        }
+    }
+    // The inputs as a model extending the file: one drive per line.
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .ok_or_else(|| format!("error: `{}` has no file name", path.display()))?;
+    let header = format!("model {stem}__simulated extends {stem}\n");
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let drive = |s: &InputSpec| format!("drive {} {} = {}\n", s.coordinate, s.mode, s.law);
+    // Each input alone first, so that an error names its --input.
+    for (s, spec) in inputs.iter().zip(&specs) {
+        model::load_str("--input", &(header.clone() + &drive(spec)), Some(dir))
+            .map_err(|d| format!("in --input `{s}`:\n{d}"))?;
+    }
+    let text = specs.iter().map(drive).fold(header, |t, d| t + &d);
+    let mut m = model::load_str("--input", &text, Some(dir)).map_err(|d| d.to_string())?;
+    m.name = base.name.clone();
+    Ok(m)
+}
+
+/// Simulates a model file as `request` says; `progress` is called with the
+/// time after every step.
+pub fn simulate(
+    path: &Path,
+    request: &Request,
+    progress: impl FnMut(f64),
+) -> Result<Outcome, Error> {
+    let model = load(path, &request.inputs)?;
+    let sys = Interpreted::new(&model).map_err(|e| Error::Run(format!("error: {e}")))?;
+    let (sys, q, v) = settings(&model, sys, request).map_err(Error::Setting)?;
+    let zero_inputs = routh_runtime::reduced::Reduced::info(&sys).inputs;
+    let sim = Simulation::new(&sys)
+        .options(request.options.clone())
+        .t_end(request.t_end)
+        .samples(request.samples)
+        .on_step(progress);
+    let trajectory = sim.run_from(&q, &v).map_err(|e| match e {
+        super::SimError::Constraint { index, residual } => Error::Setting(format!(
+            "error: the initial velocities violate constraint {} ({} = 0): its residual is {residual:.3e}; give --init velocities that satisfy it",
+            index + 1,
+            model.cas.to_text(model.constraints[index].expr)
+        )),
+        super::SimError::BadInput(_) => Error::Setting(format!("error: {e}")),
+        super::SimError::Input { .. } | super::SimError::Solve(_) => {
+            Error::Run(format!("error: {e}"))
+        }
+    })?;
+    Ok(Outcome {
+        trajectory,
+        model,
+        zero_inputs,
+    })
+}
+
+/// The interpreted model with the request's parameters, and the initial
+/// coordinates and velocities.
+fn settings(
+    model: &Model,
+    mut sys: Interpreted,
+    request: &Request,
+) -> Result<(Interpreted, DVector<f64>, DVector<f64>), String> {
+    for p in &request.params {
+        let (name, value) = split_setting("--param", p)?;
+        let v = parse_value("--param", p, value)?;
+        sys.set_parameter(name, v)
+            .map_err(|e| format!("error: --param `{p}`: {e}"))?;
+    }
+    let coords = model.coordinates();
+    let n = coords.len();
+    let mut q = DVector::zeros(n);
+    let mut v = DVector::zeros(n);
+    let mut given_velocity = vec![false; n];
+    for s in &request.init {
+        let (lhs, value) = split_setting("--init", s)?;
+        let x = parse_value("--init", s, value)?;
+        let (name, is_velocity) = match lhs.strip_suffix('\'') {
+            Some(c) => (c, true),
+            None => (lhs, false),
+        };
+        let i = coords.iter().position(|c| c == name).ok_or_else(|| {
+            format!(
+                "error: --init `{s}`: `{name}` is not a coordinate of the model (its coordinates: {})",
+                coords.join(", ")
+            )
+        })?;
+        if is_velocity {
+            v[i] = x;
+            given_velocity[i] = true;
+        } else {
+            q[i] = x;
+        }
+    }
+    let info = routh_runtime::reduced::Reduced::info(&sys);
+    // Velocity-driven shape coordinates move as their drive says.
+    for (i, c) in coords.iter().enumerate().skip(info.group_dim) {
+        let driven = !info.state.contains(&format!("{c}'"));
+        if driven && given_velocity[i] {
+            return Err(format!(
+                "error: --init `{c}'=…`: `{c}` is driven in velocity, so its velocity is the drive's (set it with --input \"{c}'=EXPR\")"
+            ));
+        }
+    }
+    Ok((sys, q, v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn input_settings_parse() {
+        let shape = vec!["phi".to_string(), "nu".to_string()];
+        assert_eq!(
+            parse_input("phi''=sin(t)", &shape).unwrap(),
+            InputSpec {
+                coordinate: "phi".into(),
+                mode: "acceleration",
+                law: "sin(t)".into()
+            }
+        );
+        assert_eq!(parse_input("nu' = 2", &shape).unwrap().mode, "velocity");
+        assert_eq!(parse_input("tau_phi=-phi", &shape).unwrap().mode, "torque");
+        let e = parse_input("theta'=1", &shape).unwrap_err();
+        assert!(
+            e.contains("not a shape coordinate") && e.contains("phi, nu"),
+            "{e}"
+        );
+        let e = parse_input("phi=1", &shape).unwrap_err();
+        assert!(e.contains("phi'=EXPR"), "{e}");
+        assert!(parse_input("phi'=", &shape).is_err());
+    }
+
+    #[test]
+    fn values_may_be_constant_expressions() {
+        assert_eq!(parse_value("--init", "s", "0.5").unwrap(), 0.5);
+        let x = parse_value("--init", "s", "pi/4").unwrap();
+        assert!((x - std::f64::consts::FRAC_PI_4).abs() < 1e-15);
+        assert!(parse_value("--init", "s", "nan").is_err());
+        assert!(parse_value("--init", "s", "1/0").is_err());
+        assert!(parse_value("--init", "s", "theta").is_err());
+    }
+}

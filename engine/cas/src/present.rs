@@ -1,0 +1,339 @@
+//! Compact presentation of canonical expressions, for reports.
+//!
+//! The canonical form ([`Cas::simplify`]) writes trigonometric polynomials
+//! in powers of `sin` and `cos` of single angles and keeps numerators
+//! expanded: unique, but long for the expressions of mechanics. Papers
+//! write them linearised instead — `a + b cos(2φ) + c sin(β + φ)` — and
+//! with repeated factors as powers. [`Cas::present`] builds those forms
+//! for the numerator and the denominator and keeps the shortest text; the
+//! result is the same function, in the `routh simplify` syntax.
+//!
+//! Linearisation: with `z = e^{ia}`, `cos a = (z + z⁻¹)/2` and
+//! `sin a = (z − z⁻¹)/(2i)`, every monomial `Π cos^p(aᵢ) sin^q(aᵢ)` is a
+//! sum of `c_k e^{i k·a}` over integer frequency vectors `k`. The input is
+//! real, so `c_{−k}` is the conjugate of `c_k`, and the pair is
+//! `2 Re(c_k) cos(k·a) − 2 Im(c_k) sin(k·a)`; only `k` whose first non-zero
+//! entry is positive are kept.
+
+use std::collections::BTreeMap;
+
+use num_traits::Zero;
+
+use super::error::CasError;
+use super::expr::{ExprId, Func, Node};
+use super::normal::{GenKind, RatFunc};
+use super::num::Q;
+use super::poly::{Mono, Poly, Var};
+use super::Cas;
+
+/// A Gaussian integer `re + i·im`, scaled by a power of two kept beside it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Gauss(i128, i128);
+
+/// A trigonometric monomial's expansion: frequency vector -> coefficient,
+/// all coefficients over `2^shift`.
+#[derive(Clone, Debug)]
+struct Spectrum {
+    terms: BTreeMap<Vec<i32>, Gauss>,
+    shift: u32,
+}
+
+/// The powers `(p, q)` of `cos^p sin^q` of each angle in a monomial.
+type Powers = Vec<(u32, u32)>;
+
+/// Largest expansion (in frequencies) a monomial may have before the
+/// linearised form is given up as not compact.
+const MAX_SPECTRUM: usize = 4096;
+
+/// The product of two expansions, or `None` on overflow.
+fn convolve(a: &Spectrum, b: &Spectrum) -> Option<Spectrum> {
+    let mut out: BTreeMap<Vec<i32>, Gauss> = BTreeMap::new();
+    for (ka, ca) in &a.terms {
+        for (kb, cb) in &b.terms {
+            let k: Vec<i32> = ka.iter().zip(kb).map(|(x, y)| x + y).collect();
+            let re =
+                ca.0.checked_mul(cb.0)?
+                    .checked_sub(ca.1.checked_mul(cb.1)?)?;
+            let im =
+                ca.0.checked_mul(cb.1)?
+                    .checked_add(ca.1.checked_mul(cb.0)?)?;
+            let e = out.entry(k).or_insert(Gauss(0, 0));
+            e.0 = e.0.checked_add(re)?;
+            e.1 = e.1.checked_add(im)?;
+        }
+    }
+    out.retain(|_, c| c.0 != 0 || c.1 != 0);
+    Some(Spectrum {
+        terms: out,
+        shift: a.shift + b.shift,
+    })
+}
+
+/// `cos^p(a) sin^q(a)` for angle number `i` of `n`.
+fn power_spectrum(i: usize, n: usize, p: u32, q: u32) -> Option<Spectrum> {
+    let unit = |k: i32| {
+        let mut v = vec![0; n];
+        v[i] = k;
+        v
+    };
+    // cos = (z + z⁻¹)/2, sin = (−i z + i z⁻¹)/2
+    let cos = Spectrum {
+        terms: [(unit(1), Gauss(1, 0)), (unit(-1), Gauss(1, 0))]
+            .into_iter()
+            .collect(),
+        shift: 1,
+    };
+    let sin = Spectrum {
+        terms: [(unit(1), Gauss(0, -1)), (unit(-1), Gauss(0, 1))]
+            .into_iter()
+            .collect(),
+        shift: 1,
+    };
+    let mut acc = one_spectrum(n);
+    for _ in 0..p {
+        acc = convolve(&acc, &cos)?;
+    }
+    for _ in 0..q {
+        acc = convolve(&acc, &sin)?;
+    }
+    Some(acc)
+}
+
+fn one_spectrum(n: usize) -> Spectrum {
+    Spectrum {
+        terms: [(vec![0; n], Gauss(1, 0))].into_iter().collect(),
+        shift: 0,
+    }
+}
+
+fn canonical_positive(k: &[i32]) -> bool {
+    k.iter().find(|&&x| x != 0).is_some_and(|&x| x > 0)
+}
+
+impl Cas {
+    /// A compact form of `e` for reading (see the module docs): the same
+    /// function, as an expression in the `routh simplify` syntax.
+    pub fn present(&mut self, e: ExprId) -> Result<ExprId, CasError> {
+        let canonical = self.simplify(e)?;
+        // The sine-cosine form, as the canonical form was built from it.
+        let (num, den) = match self.trig_cache.get(&canonical) {
+            Some(t) => t.clone(),
+            None => {
+                let rf = (*self.normal_form(canonical)?).clone();
+                self.untan(rf.num, rf.den)?
+            }
+        };
+        let trig = self.has_trig(&num) || self.has_trig(&den);
+        if num.is_zero() || (!trig && num.len() + den.len() <= 3) {
+            // Nothing to gain on a monomial or two.
+            return Ok(canonical);
+        }
+        let mut best = canonical;
+        let mut best_len = self.text_len(canonical);
+        let nums = self.forms(&num, false);
+        let dens = if den.is_one() {
+            vec![self.arena.one()]
+        } else {
+            self.forms(&den, true)
+        };
+        for &n in &nums {
+            for &d in &dens {
+                let cand = self.arena.div(n, d);
+                let len = self.text_len(cand);
+                if len < best_len {
+                    best = cand;
+                    best_len = len;
+                }
+            }
+        }
+        let _ = RatFunc::constant;
+        Ok(best)
+    }
+
+    /// Whether a polynomial has sine or cosine generators.
+    fn has_trig(&self, p: &Poly) -> bool {
+        p.terms().iter().any(|(m, _)| {
+            m.0.iter().any(|&(v, _)| {
+                matches!(
+                    self.gens[v as usize].kind,
+                    GenKind::Cos | GenKind::Sin { .. }
+                )
+            })
+        })
+    }
+
+    /// The length of [`Arena::to_text`](super::expr::Arena::to_text),
+    /// remembering the texts of subexpressions: candidate forms share most
+    /// of theirs.
+    pub fn text_len(&mut self, e: ExprId) -> usize {
+        let mut memo = Some(std::mem::take(&mut self.text_memo));
+        let n = self.arena.text_len_memo(e, &mut memo);
+        self.text_memo = memo.unwrap_or_default();
+        n
+    }
+
+    /// Candidate presentations of a polynomial in sines and cosines: with
+    /// repeated factors as powers, and linearised.
+    fn forms(&mut self, p: &Poly, denominator: bool) -> Vec<ExprId> {
+        let mut out = vec![self.factored_expr(p, true)];
+        if !self.has_trig(p) {
+            // Linearising changes nothing without sines and cosines.
+            return out;
+        }
+        // Repeated factors as powers, each factor in its shorter form.
+        let mut shorter = |cas: &mut Cas, f: &Poly| {
+            let plain = cas.poly_to_expr(f);
+            match cas.linearised(f) {
+                Some(l) if cas.text_len(l) < cas.text_len(plain) => l,
+                _ => plain,
+            }
+        };
+        out.push(self.factored_with(p, true, &mut shorter));
+        if let Some(l) = self.linearised(p) {
+            out.push(l);
+        }
+        let _ = denominator;
+        out
+    }
+
+    /// The linearised form, or `None` when `p` has no trigonometric part or
+    /// the expansion is too large.
+    fn linearised(&mut self, p: &Poly) -> Option<ExprId> {
+        if let Some(l) = self.linearised_cache.get(p) {
+            return *l;
+        }
+        let l = self.linearised_uncached(p);
+        self.linearised_cache.insert(p.clone(), l);
+        l
+    }
+
+    fn linearised_uncached(&mut self, p: &Poly) -> Option<ExprId> {
+        // The angles: each Cos generator with its Sin partner.
+        let mut angles: Vec<(Var, Option<Var>, ExprId)> = Vec::new();
+        for v in p.vars() {
+            match self.gens[v as usize].kind {
+                GenKind::Cos if !angles.iter().any(|a| a.0 == v) => {
+                    angles.push((v, None, self.angle_of(v)?));
+                }
+                GenKind::Sin { cos } => match angles.iter_mut().find(|a| a.0 == cos) {
+                    Some(a) => a.1 = Some(v),
+                    None => angles.push((cos, Some(v), self.angle_of(cos)?)),
+                },
+                _ => {}
+            }
+        }
+        if angles.is_empty() {
+            return None;
+        }
+        // Sin generators whose cosine is not in p.
+        for v in p.vars() {
+            if let GenKind::Sin { cos } = self.gens[v as usize].kind {
+                if let Some(a) = angles.iter_mut().find(|a| a.0 == cos) {
+                    a.1 = Some(v);
+                }
+            }
+        }
+        // Angles in canonical order, so the form does not depend on how
+        // generators happen to be numbered.
+        angles.sort_by(|a, b| self.arena.cmp(a.2, b.2));
+        let n = angles.len();
+        // Σ over canonical frequencies: (coefficient of cos, of sin) as
+        // polynomials in the other generators.
+        let mut cos_part: BTreeMap<Vec<i32>, Vec<(Mono, Q)>> = BTreeMap::new();
+        let mut sin_part: BTreeMap<Vec<i32>, Vec<(Mono, Q)>> = BTreeMap::new();
+        // Terms grouped by their trigonometric monomial: each group's
+        // expansion is computed once, for all its coefficients.
+        let mut groups: BTreeMap<Powers, Vec<(Mono, &Q)>> = BTreeMap::new();
+        for (m, c) in p.terms() {
+            let mut rest = super::poly::Exponents::new();
+            let mut powers = vec![(0u32, 0u32); n];
+            for &(v, e) in &m.0 {
+                if let Some(i) = angles.iter().position(|a| a.0 == v) {
+                    powers[i].0 = e;
+                } else if let Some(i) = angles.iter().position(|a| a.1 == Some(v)) {
+                    powers[i].1 = e;
+                } else {
+                    rest.push((v, e));
+                }
+            }
+            groups.entry(powers).or_default().push((Mono(rest), c));
+        }
+        let mut cache: BTreeMap<(usize, u32, u32), Option<Spectrum>> = BTreeMap::new();
+        let two = Q::from_integer(2.into());
+        for (powers, members) in groups {
+            let mut spec = one_spectrum(n);
+            for (i, &(pc, ps)) in powers.iter().enumerate() {
+                if pc == 0 && ps == 0 {
+                    continue;
+                }
+                let s = cache
+                    .entry((i, pc, ps))
+                    .or_insert_with(|| power_spectrum(i, n, pc, ps))
+                    .clone()?;
+                spec = convolve(&spec, &s)?;
+                if spec.terms.len() > MAX_SPECTRUM {
+                    return None;
+                }
+            }
+            let scale = Q::new(1.into(), num_bigint::BigInt::from(1) << spec.shift);
+            for (k, g) in spec.terms {
+                let zero = k.iter().all(|&x| x == 0);
+                if !zero && !canonical_positive(&k) {
+                    continue;
+                }
+                // The coefficients of cos(k·a) and of sin(k·a) per unit of c.
+                let (re, im) = if zero {
+                    (&scale * Q::from_integer(g.0.into()), Q::zero())
+                } else {
+                    (
+                        &scale * Q::from_integer(g.0.into()) * &two,
+                        -(&scale * Q::from_integer(g.1.into()) * &two),
+                    )
+                };
+                if zero || g.0 != 0 {
+                    let part = cos_part.entry(k.clone()).or_default();
+                    part.extend(members.iter().map(|(r, c)| (r.clone(), *c * &re)));
+                }
+                if !zero && g.1 != 0 {
+                    let part = sin_part.entry(k).or_default();
+                    part.extend(members.iter().map(|(r, c)| (r.clone(), *c * &im)));
+                }
+            }
+        }
+        let mut terms = Vec::new();
+        for (is_sin, part) in [(false, cos_part), (true, sin_part)] {
+            for (k, ts) in part {
+                let coef = Poly::from_terms(ts);
+                if coef.is_zero() {
+                    continue;
+                }
+                let ce = self.factored_expr(&coef, false);
+                if k.iter().all(|&x| x == 0) {
+                    terms.push(ce);
+                    continue;
+                }
+                let mut arg_terms = Vec::new();
+                for (i, &ki) in k.iter().enumerate() {
+                    if ki != 0 {
+                        let kk = self.arena.int(ki as i64);
+                        arg_terms.push(self.arena.mul(&[kk, angles[i].2]));
+                    }
+                }
+                let arg = self.arena.add(&arg_terms);
+                let f = self
+                    .arena
+                    .intern_func(if is_sin { Func::Sin } else { Func::Cos }, arg);
+                terms.push(self.arena.mul(&[ce, f]));
+            }
+        }
+        Some(self.arena.add(&terms))
+    }
+
+    /// The angle of a `cos` generator.
+    fn angle_of(&self, cos: Var) -> Option<ExprId> {
+        match self.arena.node(self.gens[cos as usize].expr) {
+            Node::Func(Func::Cos, a) => Some(*a),
+            _ => None,
+        }
+    }
+}

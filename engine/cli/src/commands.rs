@@ -1,0 +1,447 @@
+//! `routh curvature` and `routh gait` without the command-line parser:
+//! settings as typed (`NAME=VALUE`, `CX,CY,R`), every error naming the
+//! setting at fault, figures through [`crate::plot`].
+
+use std::path::{Path, PathBuf};
+
+use crate::plot::{Contours, Curve, Figure, HeatMap, LinePlot, Panel, Series};
+use crate::Failure;
+use routh_analysis::curvature::{self, CurvatureError, CurvatureGrid, GridOptions};
+use routh_analysis::gait::{self, Gait, GaitError, GaitOptions, GaitReport, Sinusoid};
+use routh_compiler::interpret::{InterpretError, Interpreted};
+use routh_runtime::{Connection, Reduced};
+
+/// A connection by its command-line name.
+pub fn connection(name: &str) -> Result<Connection, String> {
+    match name {
+        "mechanical" | "mech" => Ok(Connection::Mechanical),
+        "stokes" => Ok(Connection::Stokes),
+        "nonholonomic" | "kinematic" | "nh" => Ok(Connection::Nonholonomic),
+        other => Err(format!(
+            "error: unknown connection `{other}` (the connections: mechanical, stokes, nonholonomic)"
+        )),
+    }
+}
+
+/// A model file with `--param` settings applied.
+pub fn load(path: &Path, params: &[String]) -> Result<Interpreted, Failure> {
+    let mut sys = Interpreted::load(path).map_err(|e| match e {
+        InterpretError::Model(m) => Failure::Model(m),
+        InterpretError::UnknownParameter { .. } => Failure::Usage(e.to_string()),
+        InterpretError::Codegen(_) => Failure::Runtime(e.to_string()),
+    })?;
+    for p in params {
+        let (name, value) = p.split_once('=').ok_or_else(|| {
+            Failure::Usage(format!(
+                "error: --param `{p}` is not of the form NAME=VALUE"
+            ))
+        })?;
+        let v = number("--param", p, value).map_err(Failure::Usage)?;
+        sys.set_parameter(name.trim(), v)
+            .map_err(|e| Failure::Usage(format!("error: --param `{p}`: {e}")))?;
+    }
+    Ok(sys)
+}
+
+/// A curvature error: the model lacks what was asked of it or the
+/// settings are wrong (a usage error), or the group is unknown.
+fn curvature_failure(e: CurvatureError) -> Failure {
+    let message = format!("error: {e}");
+    match e {
+        CurvatureError::Group(_) => Failure::Runtime(message),
+        CurvatureError::NoConnection { .. }
+        | CurvatureError::Shape(_)
+        | CurvatureError::BadInput(_) => Failure::Usage(message),
+    }
+}
+
+/// A number, or a constant expression such as `pi/4`.
+fn number(flag: &str, setting: &str, v: &str) -> Result<f64, String> {
+    let bad = || {
+        format!(
+            "error: {flag} `{setting}`: `{}` is not a finite number",
+            v.trim()
+        )
+    };
+    if let Ok(x) = v.trim().parse::<f64>() {
+        return if x.is_finite() { Ok(x) } else { Err(bad()) };
+    }
+    let mut cas = routh_compiler::cas::Cas::new();
+    let e = routh_compiler::syntax::parse_expr(&mut cas, v).map_err(|_| bad())?;
+    match cas.eval(e, &|_: &routh_compiler::cas::Symbol| None) {
+        Ok(x) if x.is_finite() => Ok(x),
+        _ => Err(bad()),
+    }
+}
+
+/// Comma-separated numbers.
+fn numbers(flag: &str, s: &str, count: &[usize]) -> Result<Vec<f64>, String> {
+    let xs: Vec<f64> = s
+        .split(',')
+        .map(|v| number(flag, s, v))
+        .collect::<Result<_, _>>()?;
+    if !count.contains(&xs.len()) {
+        return Err(format!(
+            "error: {flag} `{s}`: {} numbers expected, {} given",
+            count
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(" or "),
+            xs.len()
+        ));
+    }
+    Ok(xs)
+}
+
+/// The index of a shape coordinate by name.
+fn shape_index(info: &routh_runtime::Info, flag: &str, name: &str) -> Result<usize, String> {
+    let shape = curvature::shape_names(info);
+    shape.iter().position(|s| s == name.trim()).ok_or_else(|| {
+        format!(
+            "error: {flag}: `{}` is not a shape coordinate of `{}` (its shape coordinates: {})",
+            name.trim(),
+            info.name,
+            shape.join(", ")
+        )
+    })
+}
+
+/// The shape plane `NAME,NAME` (default the first two).
+fn plane(info: &routh_runtime::Info, s: Option<&str>) -> Result<(usize, usize), String> {
+    match s {
+        None => Ok((0, 1)),
+        Some(s) => {
+            let (a, b) = s
+                .split_once(',')
+                .ok_or_else(|| format!("error: --shape `{s}` is not of the form NAME,NAME"))?;
+            Ok((
+                shape_index(info, "--shape", a)?,
+                shape_index(info, "--shape", b)?,
+            ))
+        }
+    }
+}
+
+/// A range `LO:HI`.
+fn range(flag: &str, s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("error: {flag} `{s}` is not of the form LO:HI"))?;
+    Ok((number(flag, s, a)?, number(flag, s, b)?))
+}
+
+/// What `routh curvature` was asked.
+#[derive(Clone, Debug, Default)]
+pub struct CurvatureRequest {
+    /// `mechanical`, `stokes` or `nonholonomic` (default: the model's).
+    pub connection: Option<String>,
+    /// `NAME,NAME`: the shape plane.
+    pub shape: Option<String>,
+    /// Grid points per side.
+    pub grid: usize,
+    /// `LO:HI` of the first and second shape coordinate.
+    pub range: [Option<String>; 2],
+    /// `NAME=VALUE`: the other shape coordinates.
+    pub at: Vec<String>,
+    /// `CX,CY,R` circles or `CX,CY,A,B[,ROT]` ellipses to overlay.
+    pub gaits: Vec<String>,
+}
+
+fn base(info: &routh_runtime::Info, at: &[String]) -> Result<Vec<f64>, String> {
+    let mut base = vec![0.0; curvature::shape_dim(info)];
+    for s in at {
+        let (n, v) = s
+            .split_once('=')
+            .ok_or_else(|| format!("error: --at `{s}` is not of the form NAME=VALUE"))?;
+        base[shape_index(info, "--at", n)?] = number("--at", s, v)?;
+    }
+    Ok(base)
+}
+
+/// The curvature grid a request asks for.
+pub fn curvature_grid(sys: &Interpreted, req: &CurvatureRequest) -> Result<CurvatureGrid, Failure> {
+    let opts = grid_options(&sys.info(), req).map_err(Failure::Usage)?;
+    curvature::sample(sys, &opts).map_err(curvature_failure)
+}
+
+fn grid_options(info: &routh_runtime::Info, req: &CurvatureRequest) -> Result<GridOptions, String> {
+    Ok(GridOptions {
+        connection: req.connection.as_deref().map(connection).transpose()?,
+        pair: plane(info, req.shape.as_deref())?,
+        n: req.grid,
+        range_i: req.range[0]
+            .as_deref()
+            .map(|s| range("--range-i", s))
+            .transpose()?,
+        range_j: req.range[1]
+            .as_deref()
+            .map(|s| range("--range-j", s))
+            .transpose()?,
+        base: Some(base(info, &req.at)?),
+    })
+}
+
+/// The loop of a `CX,CY,R` or `CX,CY,A,B[,ROT]` overlay, in the plane.
+fn overlay(s: &str) -> Result<Vec<(f64, f64)>, String> {
+    let v = numbers("--gait", s, &[3, 4, 5])?;
+    let (cx, cy) = (v[0], v[1]);
+    let (a, b) = if v.len() == 3 {
+        (v[2], v[2])
+    } else {
+        (v[2], v[3])
+    };
+    let rot = v.get(4).copied().unwrap_or(0.0);
+    let (sr, cr) = rot.sin_cos();
+    Ok((0..=120)
+        .map(|k| {
+            let t = std::f64::consts::TAU * k as f64 / 120.0;
+            let (x, y) = (a * t.cos(), b * t.sin());
+            (cx + cr * x - sr * y, cy + sr * x + cr * y)
+        })
+        .collect())
+}
+
+/// `routh curvature`: the grid's figure (a heat map with contours per
+/// component) as `stem.png` and `stem.svg`, and its CSV as `stem.csv`;
+/// returns the grid and the files.
+pub fn curvature(
+    model: &Path,
+    params: &[String],
+    req: &CurvatureRequest,
+    stem: &Path,
+) -> Result<(CurvatureGrid, Vec<PathBuf>), Failure> {
+    let sys = load(model, params)?;
+    let grid = curvature_grid(&sys, req)?;
+    let curves: Vec<Vec<(f64, f64)>> = req
+        .gaits
+        .iter()
+        .map(|g| overlay(g))
+        .collect::<Result<_, _>>()
+        .map_err(Failure::Usage)?;
+    let (ni, nj) = (grid.ri.len(), grid.rj.len());
+    let panels: Vec<Panel> = grid
+        .components
+        .iter()
+        .enumerate()
+        .map(|(k, comp)| {
+            let values: Vec<Vec<f64>> = (0..ni)
+                .map(|a| (0..nj).map(|b| grid.at(a, b)[k]).collect())
+                .collect();
+            let mut heat = HeatMap::new(grid.ri.clone(), grid.rj.clone(), values)
+                .value_label(format!("DA_{comp}"))
+                .contours(Contours::Auto(10));
+            for (i, c) in curves.iter().enumerate() {
+                heat = heat.curve(
+                    Curve::new(format!("gait {}", i + 1), c.clone())
+                        .closed()
+                        .arrow(),
+                );
+            }
+            Panel::new(heat).title(format!("component {comp}")).labels(
+                format!("{} [rad]", grid.names.0),
+                format!("{} [rad]", grid.names.1),
+            )
+        })
+        .collect();
+    let columns = panels.len().min(3);
+    let fig = Figure::grid(columns, panels).title(format!(
+        "{}: curvature of the {} connection",
+        grid.model,
+        grid.connection.name()
+    ));
+    let mut files = fig
+        .save(stem)
+        .map_err(|e| Failure::Runtime(format!("error: {e}")))?;
+    let csv = add_extension(stem, "csv");
+    write(&csv, &grid.csv())?;
+    files.push(csv);
+    Ok((grid, files))
+}
+
+/// `stem.EXT`, keeping every dot already in `stem` (unlike
+/// `Path::with_extension`).
+fn add_extension(stem: &Path, ext: &str) -> PathBuf {
+    let mut s = stem.as_os_str().to_os_string();
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
+/// Writes a file of the command's output.
+pub fn write(path: &Path, text: &str) -> Result<(), Failure> {
+    std::fs::write(path, text)
+        .map_err(|e| Failure::Runtime(format!("error: cannot write `{}`: {e}", path.display())))
+}
+
+/// What `routh gait` was asked.
+#[derive(Clone, Debug, Default)]
+pub struct GaitRequest {
+    /// `CX,CY,R`.
+    pub circle: Option<String>,
+    /// `CX,CY,A,B[,ROT]`.
+    pub ellipse: Option<String>,
+    /// `NAME:AMPLITUDE[:HARMONIC[:PHASE]]` terms.
+    pub sinusoids: Vec<String>,
+    /// `NAME=VALUE`: the mean shape of a sum of sinusoids.
+    pub mean: Vec<String>,
+    /// The frequency ω (rad/s).
+    pub omega: f64,
+    /// Trace the ellipse clockwise.
+    pub clockwise: bool,
+    /// `NAME,NAME`: the plane of a circle or ellipse.
+    pub shape: Option<String>,
+    /// The connection.
+    pub connection: Option<String>,
+}
+
+/// The gait a request describes.
+pub fn gait_of(info: &routh_runtime::Info, req: &GaitRequest) -> Result<Gait, String> {
+    if !(req.omega.is_finite() && req.omega > 0.0) {
+        return Err(format!(
+            "error: --omega {} must be a positive frequency",
+            req.omega
+        ));
+    }
+    let m = curvature::shape_dim(info);
+    let given = [
+        req.circle.is_some(),
+        req.ellipse.is_some(),
+        !req.sinusoids.is_empty(),
+    ];
+    if given.iter().filter(|g| **g).count() != 1 {
+        return Err("error: give exactly one gait: --circle CX,CY,R, --ellipse CX,CY,A,B[,ROT] or --sinusoid NAME:AMPLITUDE[:HARMONIC[:PHASE]] (repeatable)".into());
+    }
+    let pl = plane(info, req.shape.as_deref())?;
+    if m < 2 && (req.circle.is_some() || req.ellipse.is_some()) {
+        return Err(format!(
+            "error: `{}` has one shape coordinate: a circle or ellipse needs two (use --sinusoid for a stroke back and forth)",
+            info.name
+        ));
+    }
+    let centre_in = |cx: f64, cy: f64| {
+        let mut c = vec![0.0; m];
+        c[pl.0] = cx;
+        c[pl.1] = cy;
+        c
+    };
+    let g = if let Some(s) = &req.circle {
+        let v = numbers("--circle", s, &[3])?;
+        Gait::circle(pl, centre_in(v[0], v[1]), v[2], req.omega)
+    } else if let Some(s) = &req.ellipse {
+        let v = numbers("--ellipse", s, &[4, 5])?;
+        Gait::ellipse(
+            pl,
+            centre_in(v[0], v[1]),
+            (v[2], v[3]),
+            v.get(4).copied().unwrap_or(0.0),
+            req.omega,
+        )
+    } else {
+        let mean = base(info, &req.mean)?;
+        let terms = req
+            .sinusoids
+            .iter()
+            .map(|s| {
+                let parts: Vec<&str> = s.split(':').collect();
+                if !(2..=4).contains(&parts.len()) {
+                    return Err(format!(
+                        "error: --sinusoid `{s}` is not of the form NAME:AMPLITUDE[:HARMONIC[:PHASE]]"
+                    ));
+                }
+                let harmonic = match parts.get(2) {
+                    Some(h) => h.trim().parse::<u32>().ok().filter(|h| *h > 0).ok_or_else(|| {
+                        format!("error: --sinusoid `{s}`: the harmonic `{h}` is not a positive integer")
+                    })?,
+                    None => 1,
+                };
+                Ok(Sinusoid {
+                    coordinate: shape_index(info, "--sinusoid", parts[0])?,
+                    harmonic,
+                    amplitude: number("--sinusoid", s, parts[1])?,
+                    phase: parts.get(3).map(|p| number("--sinusoid", s, p)).transpose()?.unwrap_or(0.0),
+                })
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        Gait::sinusoids(mean, terms, req.omega)
+    };
+    let g = if req.clockwise { g.clockwise() } else { g };
+    g.validate(m).map_err(|e| format!("error: {e}"))?;
+    Ok(g)
+}
+
+/// `routh gait`: the report; the trajectory over a cycle as CSV to
+/// `csv`, and a figure of the shape loop and the group motion as
+/// `plot.png` and `plot.svg`.
+pub fn gait(
+    model: &Path,
+    params: &[String],
+    req: &GaitRequest,
+    csv: Option<&Path>,
+    plot: Option<&Path>,
+) -> Result<(GaitReport, Vec<PathBuf>), Failure> {
+    let sys = load(model, params)?;
+    let info = sys.info();
+    let g = gait_of(&info, req).map_err(Failure::Usage)?;
+    let opts = GaitOptions {
+        connection: req
+            .connection
+            .as_deref()
+            .map(connection)
+            .transpose()
+            .map_err(Failure::Usage)?,
+        ..GaitOptions::default()
+    };
+    let rep = gait::evaluate(&sys, &g, &opts).map_err(|e| match e {
+        GaitError::Curvature(c) => curvature_failure(c),
+        GaitError::BadInput(_) => Failure::Usage(format!("error: {e}")),
+        GaitError::Solve(_) => Failure::Runtime(format!("error: {e}")),
+    })?;
+    let mut files = Vec::new();
+    if let Some(path) = csv {
+        write(path, &rep.csv())?;
+        files.push(path.to_path_buf());
+    }
+    if let Some(stem) = plot {
+        let (i, j) = match &g.path {
+            gait::Path::Ellipse(e) => e.plane,
+            gait::Path::Sinusoids { .. } => {
+                (0, 1.min(curvature::shape_dim(&info).saturating_sub(1)))
+            }
+        };
+        let shape: Vec<(f64, f64)> = rep
+            .trajectory
+            .iter()
+            .map(|s| (s.shape[i], s.shape[j]))
+            .collect();
+        let mut group = LinePlot::new();
+        for (k, c) in rep.components.iter().enumerate() {
+            group = group.series(Series::line(
+                c.clone(),
+                rep.trajectory.iter().map(|s| (s.t, s.group[k])).collect(),
+            ));
+        }
+        let names = &rep.shape_names;
+        let fig = Figure::grid(
+            2,
+            vec![
+                Panel::new(LinePlot::new().series(Series::line("gait", shape)))
+                    .title("Shape loop")
+                    .labels(
+                        format!("{} [rad]", names[i]),
+                        format!("{} [rad]", names[j.min(names.len() - 1)]),
+                    )
+                    .equal_aspect(true),
+                Panel::new(group)
+                    .title("Group coordinates over one cycle")
+                    .labels("time t [s]", "g"),
+            ],
+        )
+        .title(format!("{}: gait of period {:.3} s", rep.model, rep.period));
+        files.extend(
+            fig.save(stem)
+                .map_err(|e| Failure::Runtime(format!("error: {e}")))?,
+        );
+    }
+    Ok((rep, files))
+}

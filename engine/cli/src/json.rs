@@ -1,0 +1,474 @@
+//! The JSON documents of `routh check`, `curvature`, `gait` and
+//! `controllability` (`--format json`): the same information as the text,
+//! numbers as JSON numbers in full precision, keys in a fixed order, written
+//! by the compiler's one JSON writer ([`Json`]). Their layouts are
+//! `docs/schema/*.schema.json`.
+
+use std::path::PathBuf;
+
+use routh_analysis::controllability::{
+    Bracket, Controllability, PointRank, Tower, Verdict,
+};
+use routh_analysis::curvature::CurvatureGrid;
+use routh_analysis::gait::{Direction, GaitReport, Path};
+use routh_compiler::mechanics::report::Json;
+use routh_compiler::model::Model;
+
+/// The document as text; a number that is not finite where the layout
+/// has no `null` for it is refused, with where it is.
+pub fn render(doc: &Json) -> Result<String, String> {
+    match doc.non_finite() {
+        None => Ok(doc.render()),
+        Some(at) => Err(format!(
+            "error: cannot write JSON: the value at `{at}` is not finite (JSON has no NaN or infinity); use --format text"
+        )),
+    }
+}
+
+fn key(k: &str, v: Json) -> (String, Json) {
+    (k.to_string(), v)
+}
+
+/// A number where the layout allows `null` for "undefined".
+fn num_or_null(x: f64) -> Json {
+    if x.is_finite() {
+        Json::Num(x)
+    } else {
+        Json::Null
+    }
+}
+
+fn count(n: usize) -> Json {
+    Json::Num(n as f64)
+}
+
+fn opt_count(n: Option<usize>) -> Json {
+    n.map_or(Json::Null, count)
+}
+
+fn opt_str(s: Option<&str>) -> Json {
+    s.map_or(Json::Null, Json::str)
+}
+
+fn files(paths: &[PathBuf]) -> Json {
+    Json::strs(paths.iter().map(|p| p.display().to_string()))
+}
+
+/// `NAME = VALUE` pairs as an object, in order.
+fn assignments(xs: &[(String, f64)]) -> Json {
+    Json::Obj(xs.iter().map(|(n, v)| key(n, Json::Num(*v))).collect())
+}
+
+/// `routh check`: every model, as `Model::summary` shows it.
+pub fn check(models: &[Model]) -> Json {
+    Json::document(vec![key(
+        "models",
+        Json::Arr(models.iter().map(model).collect()),
+    )])
+}
+
+fn model(m: &Model) -> Json {
+    let cas = &m.cas;
+    let expr = |e: Option<routh_compiler::cas::ExprId>| e.map_or(Json::Null, |e| Json::Str(cas.to_text(e)));
+    Json::Obj(vec![
+        key("file", Json::str(&m.file)),
+        key("model", Json::str(&m.name)),
+        key("extends", Json::strs(&m.ancestors)),
+        key("group", Json::Str(m.group.name())),
+        key("group_coordinates", Json::strs(&m.group_coords)),
+        key("shape_coordinates", Json::strs(&m.shape_coords)),
+        key(
+            "parameters",
+            Json::Arr(
+                m.params
+                    .iter()
+                    .map(|p| {
+                        Json::Obj(vec![
+                            key("name", Json::str(&p.name)),
+                            key("value", Json::Num(p.default)),
+                            key("description", opt_str(p.description.as_deref())),
+                        ])
+                    })
+                    .collect(),
+            ),
+        ),
+        key("lagrangian", expr(m.lagrangian)),
+        key("rayleigh", expr(m.rayleigh)),
+        key(
+            "constraints",
+            Json::strs(m.constraints.iter().map(|c| cas.to_text(c.expr))),
+        ),
+        key(
+            "drives",
+            Json::Arr(
+                m.drives
+                    .iter()
+                    .map(|d| {
+                        Json::Obj(vec![
+                            key("coordinate", Json::str(&d.coordinate)),
+                            key("mode", Json::str(d.mode.name())),
+                            key("law", expr(d.law)),
+                        ])
+                    })
+                    .collect(),
+            ),
+        ),
+        key(
+            "outputs",
+            Json::Arr(
+                m.outputs
+                    .iter()
+                    .map(|o| {
+                        Json::Obj(vec![
+                            key("name", Json::str(&o.name)),
+                            key("value", Json::Str(cas.to_text(o.expr))),
+                            key("description", opt_str(o.description.as_deref())),
+                        ])
+                    })
+                    .collect(),
+            ),
+        ),
+    ])
+}
+
+/// `routh curvature`: the box, each component's range and peaks, and the
+/// files written.
+pub fn curvature(grid: &CurvatureGrid, written: &[PathBuf]) -> Json {
+    let axis = |name: &str, r: &[f64]| {
+        Json::Obj(vec![
+            key("name", Json::str(name)),
+            key("from", Json::Num(r[0])),
+            key("to", Json::Num(r[r.len() - 1])),
+            key("points", count(r.len())),
+        ])
+    };
+    let components = grid
+        .components
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let (lo, hi) = grid
+                .extent(k)
+                .map_or((Json::Null, Json::Null), |(lo, hi)| (Json::Num(lo), Json::Num(hi)));
+            let peaks = grid
+                .peaks
+                .iter()
+                .filter(|p| p.component == k)
+                .map(|p| {
+                    Json::Obj(vec![
+                        key("at", Json::nums([p.at.0, p.at.1])),
+                        key("value", Json::Num(p.value)),
+                        key("on_boundary", Json::Bool(p.on_boundary)),
+                    ])
+                })
+                .collect();
+            Json::Obj(vec![
+                key("name", Json::str(c)),
+                key("min", lo),
+                key("max", hi),
+                key("peaks", Json::Arr(peaks)),
+            ])
+        })
+        .collect();
+    Json::document(vec![
+        key("model", Json::str(&grid.model)),
+        key("connection", Json::str(grid.connection.name())),
+        key(
+            "plane",
+            Json::Arr(vec![axis(&grid.names.0, &grid.ri), axis(&grid.names.1, &grid.rj)]),
+        ),
+        key("base", Json::nums(grid.base.iter().copied())),
+        key("missing", count(grid.missing())),
+        key("components", Json::Arr(components)),
+        key("files", files(written)),
+    ])
+}
+
+/// `routh gait`: the gait, the exact displacement, the predictions, their
+/// differences, the integration's work and the files written.
+pub fn gait(rep: &GaitReport, written: &[PathBuf]) -> Json {
+    let names = &rep.shape_names;
+    let g = &rep.gait;
+    let path = match &g.path {
+        Path::Ellipse(e) => Json::Obj(vec![
+            key("kind", Json::str("ellipse")),
+            key("plane", Json::strs([&names[e.plane.0], &names[e.plane.1]])),
+            key("centre", Json::nums(e.centre.iter().copied())),
+            key("semi_axes", Json::nums([e.semi_axes.0, e.semi_axes.1])),
+            key("rotation", Json::Num(e.rotation)),
+            key("phase", Json::Num(e.phase)),
+            key(
+                "direction",
+                Json::str(match e.direction {
+                    Direction::Counterclockwise => "counterclockwise",
+                    Direction::Clockwise => "clockwise",
+                }),
+            ),
+            key("omega", Json::Num(g.omega)),
+        ]),
+        Path::Sinusoids { mean, terms } => Json::Obj(vec![
+            key("kind", Json::str("sinusoids")),
+            key("mean", Json::nums(mean.iter().copied())),
+            key(
+                "terms",
+                Json::Arr(
+                    terms
+                        .iter()
+                        .map(|t| {
+                            Json::Obj(vec![
+                                key("coordinate", Json::str(&names[t.coordinate])),
+                                key("amplitude", Json::Num(t.amplitude)),
+                                key("harmonic", Json::Num(t.harmonic.into())),
+                                key("phase", Json::Num(t.phase)),
+                            ])
+                        })
+                        .collect(),
+                ),
+            ),
+            key("omega", Json::Num(g.omega)),
+        ]),
+    };
+    let vector = |v: &[f64]| Json::nums(v.iter().copied());
+    let minus = |a: &[f64], b: &[f64]| Json::nums(a.iter().zip(b).map(|(x, y)| x - y));
+    Json::document(vec![
+        key("model", Json::str(&rep.model)),
+        key("connection", Json::str(rep.connection.name())),
+        key("group", Json::str(&rep.group)),
+        key("components", Json::strs(&rep.components)),
+        key("shape_coordinates", Json::strs(names)),
+        key("gait", path),
+        key("period", Json::Num(rep.period)),
+        key("path_length", Json::Num(rep.path_length)),
+        key(
+            "areas",
+            Json::Arr(
+                rep.areas
+                    .iter()
+                    .map(|&((i, j), a)| {
+                        Json::Obj(vec![
+                            key("plane", Json::strs([&names[i], &names[j]])),
+                            key("area", Json::Num(a)),
+                        ])
+                    })
+                    .collect(),
+            ),
+        ),
+        key("start", vector(&rep.start)),
+        key("end", vector(&rep.end)),
+        key("displacement", vector(&rep.displacement)),
+        key("body_displacement", vector(&rep.body_displacement)),
+        key("rate", vector(&rep.rate())),
+        key(
+            "log_displacement",
+            Json::Arr(rep.log_displacement.iter().map(|&x| num_or_null(x)).collect()),
+        ),
+        key("first_order", vector(&rep.first_order)),
+        key("second_order", vector(&rep.second_order)),
+        key("series", vector(&rep.series)),
+        key("area_rule", vector(&rep.area_rule)),
+        key("area_prediction", vector(&rep.area_prediction)),
+        key(
+            "exact_minus_series",
+            minus(&rep.body_displacement, &rep.series),
+        ),
+        key(
+            "exact_minus_area_rule",
+            minus(&rep.body_displacement, &rep.area_prediction),
+        ),
+        key(
+            "integration",
+            Json::Obj(vec![
+                key("steps", count(rep.stats.steps)),
+                key("rejected", count(rep.stats.rejected)),
+                key("evaluations", count(rep.stats.rhs_evals)),
+            ]),
+        ),
+        key("files", files(written)),
+    ])
+}
+
+/// `routh controllability`: per connection the Lie algebra subspaces, the
+/// lifts' tower and the verdicts; the system with drift; the notes.
+pub fn controllability(c: &Controllability) -> Json {
+    let o = &c.options;
+    let horizontal = c
+        .horizontal
+        .iter()
+        .map(|h| {
+            let algebra = h
+                .algebra
+                .iter()
+                .map(|l| {
+                    Json::Obj(vec![
+                        key("k", count(l.k)),
+                        key("elements", brackets(c, &l.elements)),
+                        key("rank", count(l.rank)),
+                        key("fiber_rank", count(l.fiber_rank)),
+                        key("fiber_rank_at_point", point_rank(l.fiber_rank_at_point)),
+                        key(
+                            "total_rank",
+                            if l.k == 1 { Json::Null } else { count(l.total_rank) },
+                        ),
+                        key(
+                            "total_rank_at_point",
+                            if l.k == 1 {
+                                Json::Null
+                            } else {
+                                point_rank(l.total_rank_at_point)
+                            },
+                        ),
+                        key("truncated", Json::Bool(l.truncated)),
+                        key("too_large", opt_str(l.too_large.as_deref())),
+                    ])
+                })
+                .collect();
+            Json::Obj(vec![
+                key("connection", Json::str(h.connection.name())),
+                key("dimension", count(h.a.rows())),
+                key("columns", brackets(c, &h.columns)),
+                key("algebra", Json::Arr(algebra)),
+                key("fiber", verdict(h.fiber)),
+                key("fiber_at_point", opt_count(h.fiber_at_point)),
+                key("total", verdict(h.total)),
+                key("total_at_point", opt_count(h.total_at_point)),
+                key("tower", tower(c, &h.tower)),
+            ])
+        })
+        .collect();
+    let drift = match &c.drift {
+        None => Json::Null,
+        Some(Err(why)) => Json::Obj(vec![key("refused", Json::str(why))]),
+        Some(Ok(d)) => Json::Obj(vec![
+            key("state", Json::strs(d.state.iter().map(|s| s.to_string()))),
+            key("inputs", Json::strs(d.inputs.iter().map(|s| s.to_string()))),
+            key(
+                "extended",
+                Json::strs(d.extended.iter().map(|s| s.to_string())),
+            ),
+            key("tower", tower(c, &d.tower)),
+            key(
+                "equilibrium_at_point",
+                d.equilibrium_at_point.map_or(Json::Null, Json::Bool),
+            ),
+            key(
+                "bad_brackets",
+                Json::Arr(
+                    d.bad_brackets
+                        .iter()
+                        .map(|b| {
+                            Json::Obj(vec![
+                                key("input", Json::Str(b.input.to_string())),
+                                key("label", Json::str(&b.bracket.label)),
+                                key("value", components(c, &b.bracket.shown)),
+                                key("zero", Json::Bool(b.zero)),
+                                key(
+                                    "zero_at_point",
+                                    b.zero_at_point.map_or(Json::Null, Json::Bool),
+                                ),
+                            ])
+                        })
+                        .collect(),
+                ),
+            ),
+            key(
+                "stlc_from_equilibria",
+                Json::Bool(d.stlc_from_equilibria()),
+            ),
+        ]),
+    };
+    Json::document(vec![
+        key("model", Json::str(&c.model)),
+        key("case", Json::str(c.case.name())),
+        key("group", Json::str(&c.group)),
+        key("shape_coordinates", Json::strs(&c.shape)),
+        key("parameters", assignments(&c.params)),
+        key("point", assignments(&c.point)),
+        key(
+            "ranks",
+            Json::Obj(vec![
+                key("tolerance", Json::Num(o.tolerance)),
+                key("samples", count(o.samples.max(1))),
+                key("seed", Json::Num(o.seed as f64)),
+            ]),
+        ),
+        key("horizontal", Json::Arr(horizontal)),
+        key("drift", drift),
+        key(
+            "dissipative_limit",
+            c.dissipative_limit()
+                .map_or(Json::Null, |h| Json::str(h.connection.name())),
+        ),
+        key("notes", Json::strs(&c.notes)),
+    ])
+}
+
+fn components(c: &Controllability, v: &[routh_compiler::cas::ExprId]) -> Json {
+    Json::strs(v.iter().map(|&e| c.cas.to_text(e)))
+}
+
+fn brackets(c: &Controllability, bs: &[Bracket]) -> Json {
+    Json::Arr(
+        bs.iter()
+            .map(|b| {
+                Json::Obj(vec![
+                    key("label", Json::str(&b.label)),
+                    key("value", components(c, &b.shown)),
+                ])
+            })
+            .collect(),
+    )
+}
+
+fn point_rank(r: PointRank) -> Json {
+    match r {
+        PointRank::Rank(r) => count(r),
+        PointRank::Singular => Json::str("singular"),
+    }
+}
+
+fn verdict(v: Verdict) -> Json {
+    match v {
+        Verdict::Yes { depth } => Json::Obj(vec![
+            key("result", Json::str("yes")),
+            key("depth", count(depth)),
+        ]),
+        Verdict::No { closed_at, rank } => Json::Obj(vec![
+            key("result", Json::str("no")),
+            key("closed_at", count(closed_at)),
+            key("rank", count(rank)),
+        ]),
+        Verdict::Undecided { depth, rank } => Json::Obj(vec![
+            key("result", Json::str("undecided")),
+            key("depth", count(depth)),
+            key("rank", count(rank)),
+        ]),
+    }
+}
+
+fn tower(c: &Controllability, t: &Tower) -> Json {
+    let levels = t
+        .levels
+        .iter()
+        .map(|l| {
+            Json::Obj(vec![
+                key("order", count(l.order)),
+                key("brackets", brackets(c, &l.brackets)),
+                key("generic_rank", count(l.generic_rank)),
+                key("point_rank", point_rank(l.point_rank)),
+                key("symbolic_rank", opt_count(l.symbolic_rank)),
+                key("truncated", Json::Bool(l.truncated)),
+                key("too_large", opt_str(l.too_large.as_deref())),
+            ])
+        })
+        .collect();
+    Json::Obj(vec![
+        key(
+            "coordinates",
+            Json::strs(t.coords.iter().map(|s| s.to_string())),
+        ),
+        key("dimension", count(t.dim())),
+        key("levels", Json::Arr(levels)),
+        key("verdict", verdict(t.verdict)),
+        key("full_at_point", opt_count(t.full_at_point)),
+    ])
+}

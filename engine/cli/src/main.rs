@@ -1,0 +1,871 @@
+//! The `routh` command line.
+
+mod commands;
+mod json;
+// The figure library: its whole API, of which the commands use a part.
+#[allow(dead_code, unused_imports)]
+mod plot;
+mod reproduce;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
+use routh_compiler::cas::{print::rust_symbol, Cas, CasError, ExprId, Symbol};
+use routh_compiler::syntax::parse_expr;
+
+/// routh: a compiler for geometric mechanics.
+#[derive(Parser)]
+#[command(
+    name = "routh",
+    version,
+    about,
+    after_help = "Exit status: 0 success, 1 run-time failure (reduction, solver, verification, writing a file), 2 usage or model-file error."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the canonical form of an expression.
+    Simplify {
+        /// The expression, e.g. "sin(x)^2 + cos(x)^2".
+        #[arg(allow_hyphen_values = true)]
+        expr: String,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
+    /// Print the partial derivative of an expression, in canonical form.
+    Diff {
+        /// The expression, e.g. "x^2*sin(theta)".
+        #[arg(allow_hyphen_values = true)]
+        expr: String,
+        /// The variable, e.g. `theta` or `x'`.
+        var: String,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+    },
+    /// Derive the reduced objects and equations of a model.
+    Derive {
+        /// The model file, e.g. `models/chaplygin_beanie.model`.
+        model: PathBuf,
+        /// Also check the reduction against the unreduced equations at this
+        /// many random states.
+        #[arg(long, value_name = "STATES")]
+        verify: Option<usize>,
+        /// Output format: a readable report, a LaTeX fragment, or JSON.
+        #[arg(long, value_enum, default_value_t = ReportFormat::Text)]
+        format: ReportFormat,
+    },
+    /// Print the Rust code `#[derive(Reduced)]` generates for a model,
+    /// formatted, for vendoring.
+    Codegen {
+        /// The model file, e.g. `models/chaplygin_beanie.model`.
+        model: PathBuf,
+        /// The name of the parameter struct (default: the model's name in
+        /// UpperCamelCase).
+        #[arg(long = "type", value_name = "NAME")]
+        type_name: Option<String>,
+        /// Also emit `impl Default` from the parameters' defaults.
+        #[arg(long)]
+        default: bool,
+        /// Print the operation count of each generated function instead.
+        #[arg(long)]
+        ops: bool,
+    },
+    /// Simulate a model file: integrate its reduced equations and write the
+    /// trajectory as CSV (t, coordinates, velocities, momenta, outputs).
+    Simulate {
+        /// The model file, e.g. `models/chaplygin_beanie_heading_control.model`.
+        model: PathBuf,
+        /// End time.
+        #[arg(
+            long,
+            default_value_t = 10.0,
+            value_name = "T",
+            allow_negative_numbers = true
+        )]
+        t_end: f64,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// An initial coordinate `NAME=VALUE` or velocity `NAME'=VALUE`
+        /// (repeatable; unset ones are zero).
+        #[arg(long = "init", value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        init: Vec<String>,
+        /// A shape drive: `NAME'=EXPR` (velocity), `NAME''=EXPR`
+        /// (acceleration) or `tau_NAME=EXPR` (torque), in t, the
+        /// coordinates, their velocities and the parameters (repeatable).
+        #[arg(long = "input", value_name = "DRIVE", allow_hyphen_values = true)]
+        inputs: Vec<String>,
+        /// The solver: rk4 (fixed step), dopri5 (adaptive), rodas4 (stiff).
+        #[arg(long, default_value = "dopri5")]
+        solver: String,
+        /// Relative tolerance of the adaptive solvers.
+        #[arg(long, default_value_t = 1e-8)]
+        rtol: f64,
+        /// Absolute tolerance of the adaptive solvers.
+        #[arg(long, default_value_t = 1e-10)]
+        atol: f64,
+        /// RK4's step (default: a thousandth of the time span).
+        #[arg(long)]
+        step: Option<f64>,
+        /// Number of samples from 0 to the end time.
+        #[arg(long, default_value_t = 201)]
+        samples: usize,
+        /// Write the CSV to DIR/<model>.csv (DIR is created if missing)
+        /// instead of to standard output.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// The curvature DA of a model's connection over a box of shape space:
+    /// heat maps with contours (PNG and SVG, one panel per Lie-algebra
+    /// component) and the grid as CSV; prints the peaks.
+    Curvature {
+        /// The model file, e.g. `models/three_link_swimmer.model`.
+        model: PathBuf,
+        /// The connection: mechanical, stokes or nonholonomic (default: the
+        /// model's own, nonholonomic before mechanical before stokes).
+        #[arg(long)]
+        connection: Option<String>,
+        /// The two shape coordinates spanning the plane, `NAME,NAME`
+        /// (default the first two).
+        #[arg(long, value_name = "NAME,NAME")]
+        shape: Option<String>,
+        /// Grid points per side.
+        #[arg(long, default_value_t = 61)]
+        grid: usize,
+        /// The range of the first shape coordinate, `LO:HI` (default: a
+        /// quarter turn each way for angles, else ±1).
+        #[arg(long, value_name = "LO:HI", allow_hyphen_values = true)]
+        range_i: Option<String>,
+        /// The range of the second shape coordinate.
+        #[arg(long, value_name = "LO:HI", allow_hyphen_values = true)]
+        range_j: Option<String>,
+        /// Values of the other shape coordinates, `NAME=VALUE` (default 0).
+        #[arg(long, value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        at: Vec<String>,
+        /// Gaits to overlay: `CX,CY,R` (circle) or `CX,CY,A,B[,ROT]`
+        /// (ellipse) in the plane (repeatable).
+        #[arg(long = "gait", value_name = "SHAPE", allow_hyphen_values = true)]
+        gaits: Vec<String>,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// The directory to write <model>_curvature.png, .svg and .csv
+        /// into (created if missing; default: the current directory).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Output format of the summary.
+        #[arg(long, value_enum, default_value_t = DataFormat::Text)]
+        format: DataFormat,
+    },
+    /// Evaluate a periodic shape motion: its exact net displacement per
+    /// cycle along the connection, the area rule and the second-order
+    /// series (thesis Eq. 274), and their differences.
+    Gait {
+        /// The model file, e.g. `models/three_link_swimmer.model`.
+        model: PathBuf,
+        /// The gait in one setting: `circle:CX,CY,R`,
+        /// `ellipse:CX,CY,A,B[,ROT]` or `sinusoids:TERM;TERM…` (the same as
+        /// --circle, --ellipse and --sinusoid).
+        #[arg(long, value_name = "KIND:SPEC", allow_hyphen_values = true)]
+        gait: Option<String>,
+        /// A circle `CX,CY,R` in the shape plane.
+        #[arg(long, value_name = "CX,CY,R", allow_hyphen_values = true)]
+        circle: Option<String>,
+        /// An ellipse `CX,CY,A,B[,ROT]` in the shape plane.
+        #[arg(long, value_name = "CX,CY,A,B[,ROT]", allow_hyphen_values = true)]
+        ellipse: Option<String>,
+        /// A term `NAME:AMPLITUDE[:HARMONIC[:PHASE]]` of a sum of
+        /// sinusoids, `r = mean + Σ a sin(kωt + phase)` (repeatable).
+        #[arg(long = "sinusoid", value_name = "TERM", allow_hyphen_values = true)]
+        sinusoids: Vec<String>,
+        /// The mean shape of a sum of sinusoids, `NAME=VALUE` (repeatable).
+        #[arg(long, value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        mean: Vec<String>,
+        /// The frequency ω in rad/s (the period is 2π/ω).
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        omega: f64,
+        /// Trace the circle or ellipse clockwise.
+        #[arg(long)]
+        clockwise: bool,
+        /// The plane of a circle or ellipse, `NAME,NAME`.
+        #[arg(long, value_name = "NAME,NAME")]
+        shape: Option<String>,
+        /// The connection: mechanical, stokes or nonholonomic.
+        #[arg(long)]
+        connection: Option<String>,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// Write the trajectory over one cycle to DIR/<model>_gait.csv
+        /// (DIR is created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Draw the shape loop and the group motion to
+        /// <model>_gait.png and .svg, in the --out directory (default: the
+        /// current directory).
+        #[arg(long)]
+        plot: bool,
+        /// Output format of the report.
+        #[arg(long, value_enum, default_value_t = DataFormat::Text)]
+        format: DataFormat,
+    },
+    /// Controllability: Lie bracket towers with their ranks, the 𝔥ₖ
+    /// subspaces and Theorem 4.2.2's verdicts for driftless models, the
+    /// accessibility rank and Lemma 4.2.1's test with drift.
+    Controllability {
+        /// The model file, e.g. `models/kinematic_car.model`.
+        model: PathBuf,
+        /// Deepest bracket level.
+        #[arg(long, default_value_t = 5)]
+        depth: usize,
+        /// The point of the pointwise ranks, `NAME=VALUE` (repeatable;
+        /// unset coordinates are 0).
+        #[arg(long, value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        at: Vec<String>,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// Output format of the report.
+        #[arg(long, value_enum, default_value_t = DataFormat::Text)]
+        format: DataFormat,
+    },
+    /// Regenerate the thesis's figures and tables from the bundled models:
+    /// per chapter, PNG and SVG figures, CSV tables and a report.md.
+    Reproduce {
+        /// The chapters (3, 4, 5, 6, 8; default: all).
+        chapters: Vec<u32>,
+        /// The directory to write them into (created if missing).
+        #[arg(long, default_value = "reproduction", value_name = "DIR")]
+        out: PathBuf,
+    },
+    /// Parse and check a model file; print what it declares.
+    Check {
+        /// The model files, e.g. `models/chaplygin_beanie.model` or `models/*.model`.
+        #[arg(required = true)]
+        models: Vec<PathBuf>,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = DataFormat::Text)]
+        format: DataFormat,
+    },
+    /// Print a shell completion script, e.g. `routh completions bash >
+    /// ~/.local/share/bash-completion/completions/routh`.
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
+}
+
+/// Why a command failed: the message, and the exit status it gives.
+#[derive(Debug)]
+pub enum Failure {
+    /// A bad argument or flag value (exit 2).
+    Usage(String),
+    /// A model file that cannot be read or does not check (exit 2).
+    Model(String),
+    /// A run-time failure: the reduction, the solver or the verification
+    /// failed, or a file cannot be written (exit 1).
+    Runtime(String),
+}
+
+impl Failure {
+    /// The exit status.
+    fn code(&self) -> u8 {
+        match self {
+            Failure::Usage(_) | Failure::Model(_) => 2,
+            Failure::Runtime(_) => 1,
+        }
+    }
+
+    /// The message.
+    fn message(&self) -> &str {
+        match self {
+            Failure::Usage(m) | Failure::Model(m) | Failure::Runtime(m) => m,
+        }
+    }
+}
+
+impl From<routh_analysis::simulate::command::Error> for Failure {
+    fn from(e: routh_analysis::simulate::command::Error) -> Failure {
+        use routh_analysis::simulate::command::Error;
+        match e {
+            Error::Setting(m) => Failure::Usage(m),
+            Error::Model(m) => Failure::Model(m),
+            Error::Run(m) => Failure::Runtime(m),
+        }
+    }
+}
+
+/// How `check`, `curvature`, `gait` and `controllability` report.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum DataFormat {
+    /// A readable report.
+    Text,
+    /// Machine-readable JSON (layouts in `docs/schema/`).
+    Json,
+}
+
+/// How `routh derive` reports.
+#[derive(Clone, Copy, ValueEnum)]
+enum ReportFormat {
+    /// A readable report.
+    Text,
+    /// A LaTeX fragment (needs amsmath).
+    Latex,
+    /// Machine-readable JSON.
+    Json,
+}
+
+/// How expressions are printed.
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    /// Human-readable text that parses back.
+    Text,
+    /// A LaTeX math fragment.
+    Latex,
+    /// A Rust `f64` expression.
+    Rust,
+}
+
+/// Largest result printed, in tree nodes; beyond it the text would run to
+/// many megabytes (sharing in the DAG can make it exponential).
+const MAX_PRINT_NODES: u64 = 200_000;
+
+fn render(cas: &Cas, e: ExprId, format: Format) -> Result<String, Failure> {
+    let size = cas.tree_size(e);
+    if size > MAX_PRINT_NODES {
+        return Err(Failure::Runtime(format!(
+            "error: the result is too large to print: {} nodes written out ({} distinct); the limit is {MAX_PRINT_NODES}",
+            if size == u64::MAX { "more than 2^64".to_string() } else { size.to_string() },
+            cas.dag_size(&[e])
+        )));
+    }
+    Ok(match format {
+        Format::Text => cas.to_text(e),
+        Format::Latex => cas.to_latex(e),
+        Format::Rust => cas.to_rust(e, &rust_symbol),
+    })
+}
+
+/// A failure of `simplify` or `diff` on the expression given: an undefined
+/// expression is the argument's fault, a budget exceeded a run-time
+/// failure.
+fn cas_failure(e: CasError) -> Failure {
+    let message = format!("error: {e}");
+    match e {
+        CasError::DivisionByZero => Failure::Usage(message),
+        CasError::TooLarge(_) | CasError::Shape(_) | CasError::Singular => {
+            Failure::Runtime(message)
+        }
+    }
+}
+
+/// Formats generated items as a Rust file (prettyplease).
+fn format_rust(tokens: &proc_macro2::TokenStream) -> String {
+    match syn::parse2::<syn::File>(tokens.clone()) {
+        Ok(file) => prettyplease::unparse(&file),
+        // Generated code always parses; fall back to the raw tokens.
+        Err(_) => tokens.to_string(),
+    }
+}
+
+fn parse_var(s: &str) -> Result<Symbol, String> {
+    let name = s.trim().trim_end_matches('\'');
+    let primes = s.trim().len() - name.len();
+    let valid = name
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if !valid || name == "pi" || primes > 8 {
+        return Err(format!(
+            "`{s}` is not a variable name (write e.g. `x`, `theta` or `x'`)"
+        ));
+    }
+    Ok(Symbol::new(name, primes as u8))
+}
+
+/// A model file, checked.
+fn load(path: &Path) -> Result<routh_compiler::model::Model, Failure> {
+    routh_compiler::model::load(path).map_err(|d| Failure::Model(d.to_string()))
+}
+
+/// The name files written for a model are derived from: the model file's
+/// stem.
+fn stem(model: &Path) -> &str {
+    model
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("model")
+}
+
+/// The path of the file `name` in the `--out` directory, which is created
+/// if missing (`None`: the current directory, and the path is `name`).
+fn out_file(dir: Option<&Path>, name: &str) -> Result<PathBuf, Failure> {
+    match dir {
+        None => Ok(PathBuf::from(name)),
+        Some(dir) => {
+            out_dir(dir)?;
+            Ok(dir.join(name))
+        }
+    }
+}
+
+/// Makes sure `--out DIR` is a directory, creating it if missing.
+fn out_dir(dir: &Path) -> Result<(), Failure> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Failure::Usage(format!(
+            "error: --out `{}` is not a directory (--out names the directory the files are written into)",
+            dir.display()
+        )));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| {
+        Failure::Runtime(format!("error: cannot create `{}`: {e}", dir.display()))
+    })
+}
+
+/// "wrote A, B, C".
+fn wrote(files: &[PathBuf]) -> String {
+    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    format!("wrote {}", names.join(", "))
+}
+
+/// A `NAME=VALUE` setting of `routh controllability`.
+fn pair(flag: &str, s: &str) -> Result<(String, f64), Failure> {
+    let (n, v) = s.split_once('=').ok_or_else(|| {
+        Failure::Usage(format!("error: {flag} `{s}` is not of the form NAME=VALUE"))
+    })?;
+    let x: f64 = v.trim().parse().map_err(|_| {
+        Failure::Usage(format!(
+            "error: {flag} `{s}`: `{}` is not a number",
+            v.trim()
+        ))
+    })?;
+    Ok((n.trim().to_string(), x))
+}
+
+fn run(cli: Cli) -> Result<String, Failure> {
+    let mut cas = Cas::new();
+    match cli.command {
+        Command::Derive {
+            model,
+            verify,
+            format,
+        } => {
+            let m = load(&model)?;
+            let mut red = routh_compiler::mechanics::reduce(&m)
+                .map_err(|e| Failure::Runtime(e.to_string()))?;
+            let mut out = match format {
+                ReportFormat::Text => routh_compiler::mechanics::report::text(&m, &red),
+                ReportFormat::Latex => routh_compiler::mechanics::report::latex(&m, &red),
+                ReportFormat::Json => routh_compiler::mechanics::report::json(&m, &red),
+            };
+            if let Some(states) = verify {
+                let v = routh_compiler::mechanics::verify::verify(&m, &mut red, states, 1)
+                    .map_err(|e| Failure::Runtime(format!("error: verification failed: {e}")))?;
+                out.push_str(&format!(
+                    "\nverified against the unreduced equations at {} states: max relative error {:.1e}",
+                    v.states, v.max_relative_error
+                ));
+                if let Some(r) = v.max_noether_rate {
+                    out.push_str(&format!("; spatial momentum rate {r:.1e}"));
+                }
+            }
+            Ok(out)
+        }
+        Command::Codegen {
+            model,
+            type_name,
+            default,
+            ops,
+        } => {
+            let m = load(&model)?;
+            let mut opts = routh_compiler::codegen::Options::new(
+                &type_name.unwrap_or_else(|| routh_compiler::codegen::type_name(&m.name)),
+            );
+            opts.default = default;
+            let g = routh_compiler::codegen::generate_model(&m, &opts).map_err(|e| {
+                let message = format!("error: {}: {e}", m.file);
+                match e {
+                    // The --type given, or the model's name.
+                    routh_compiler::codegen::CodegenError::Name(..) => Failure::Usage(message),
+                    _ => Failure::Runtime(message),
+                }
+            })?;
+            if ops {
+                let rows: Vec<String> = g
+                    .programs.ops
+                    .iter()
+                    .map(|(f, c)| {
+                        format!(
+                            "{f:24} {:5} ops ({} add/sub, {} mul, {} div, {} neg, {} functions)",
+                            c.total(),
+                            c.add,
+                            c.mul,
+                            c.div,
+                            c.neg,
+                            c.func
+                        )
+                    })
+                    .collect();
+                return Ok(rows.join("\n"));
+            }
+            let header = format!(
+                "// Generated by `routh codegen {}`: the implementation of\n// `routh::Reduced` for the parameter struct `{}`.\n\n",
+                m.file, opts.type_name
+            );
+            Ok(header + format_rust(&g.tokens).trim_end())
+        }
+        Command::Simulate {
+            model,
+            t_end,
+            params,
+            init,
+            inputs,
+            solver,
+            rtol,
+            atol,
+            step,
+            samples,
+            out,
+        } => {
+            let method = routh_analysis::simulate::command::method(&solver, step, t_end)
+                .map_err(Failure::Usage)?;
+            let csv = out
+                .as_deref()
+                .map(|dir| out_file(Some(dir), &format!("{}.csv", stem(&model))))
+                .transpose()?;
+            simulate(
+                &model,
+                routh_analysis::simulate::command::Request {
+                    params,
+                    init,
+                    inputs,
+                    t_end,
+                    samples,
+                    options: routh_analysis::simulate::Options {
+                        method,
+                        rtol,
+                        atol,
+                        ..Default::default()
+                    },
+                },
+                csv.as_deref(),
+            )
+        }
+        Command::Reproduce { chapters, out } => reproduce(&chapters, &out),
+        Command::Curvature {
+            model,
+            connection,
+            shape,
+            grid,
+            range_i,
+            range_j,
+            at,
+            gaits,
+            params,
+            out,
+            format,
+        } => {
+            let stem = out_file(out.as_deref(), &format!("{}_curvature", stem(&model)))?;
+            let req = crate::commands::CurvatureRequest {
+                connection,
+                shape,
+                grid,
+                range: [range_i, range_j],
+                at,
+                gaits,
+            };
+            let (grid, files) = crate::commands::curvature(&model, &params, &req, &stem)?;
+            match format {
+                DataFormat::Text => Ok(format!(
+                    "{}\n{}",
+                    grid.summary().trim_end(),
+                    wrote(&files)
+                )),
+                DataFormat::Json => {
+                    json::render(&json::curvature(&grid, &files)).map_err(Failure::Runtime)
+                }
+            }
+        }
+        Command::Gait {
+            model,
+            gait,
+            mut circle,
+            mut ellipse,
+            mut sinusoids,
+            mean,
+            omega,
+            clockwise,
+            shape,
+            connection,
+            params,
+            out,
+            plot,
+            format,
+        } => {
+            if let Some(g) = gait {
+                match g.split_once(':') {
+                    Some(("circle", spec)) => circle = Some(spec.to_string()),
+                    Some(("ellipse", spec)) => ellipse = Some(spec.to_string()),
+                    Some(("sinusoids" | "sin", spec)) => {
+                        sinusoids.extend(spec.split(';').map(str::to_string))
+                    }
+                    _ => {
+                        return Err(Failure::Usage(format!(
+                            "error: --gait `{g}`: write circle:CX,CY,R, ellipse:CX,CY,A,B[,ROT] or sinusoids:NAME:AMPLITUDE[:HARMONIC[:PHASE]];…"
+                        )))
+                    }
+                }
+            }
+            let req = crate::commands::GaitRequest {
+                circle,
+                ellipse,
+                sinusoids,
+                mean,
+                omega,
+                clockwise,
+                shape,
+                connection,
+            };
+            let name = format!("{}_gait", stem(&model));
+            let csv = out
+                .as_deref()
+                .map(|dir| out_file(Some(dir), &format!("{name}.csv")))
+                .transpose()?;
+            let figure = plot
+                .then(|| out_file(out.as_deref(), &name))
+                .transpose()?;
+            let (rep, files) = crate::commands::gait(
+                &model,
+                &params,
+                &req,
+                csv.as_deref(),
+                figure.as_deref(),
+            )?;
+            match format {
+                DataFormat::Text => {
+                    let mut s = rep.report().trim_end().to_string();
+                    if !files.is_empty() {
+                        s.push('\n');
+                        s.push_str(&wrote(&files));
+                    }
+                    Ok(s)
+                }
+                DataFormat::Json => json::render(&json::gait(&rep, &files)).map_err(Failure::Runtime),
+            }
+        }
+        Command::Controllability {
+            model,
+            depth,
+            at,
+            params,
+            format,
+        } => {
+            let m = load(&model)?;
+            let point = at
+                .iter()
+                .map(|s| pair("--at", s))
+                .collect::<Result<_, _>>()?;
+            let params = params
+                .iter()
+                .map(|s| pair("--param", s))
+                .collect::<Result<Vec<_>, _>>()?;
+            // The analysis refuses an unknown parameter too, but as any
+            // other failure: this one is the setting's.
+            if let Some((name, _)) = params.iter().find(|(n, _)| m.param(n).is_none()) {
+                return Err(Failure::Usage(format!(
+                    "error: `{name}` is not a parameter of {}",
+                    m.name
+                )));
+            }
+            let opts = routh_analysis::controllability::Options {
+                depth,
+                algebra_depth: depth,
+                point,
+                params,
+                ..Default::default()
+            };
+            let c = routh_analysis::controllability::analyze(&m, &opts)
+                .map_err(|e| Failure::Runtime(format!("error: {e}")))?;
+            match format {
+                DataFormat::Text => Ok(c.report().trim_end().to_string()),
+                DataFormat::Json => json::render(&json::controllability(&c)).map_err(Failure::Runtime),
+            }
+        }
+        Command::Check { models, format } => {
+            // Every file is checked; the problems of all of them are shown.
+            let mut checked = Vec::new();
+            let mut errors = Vec::new();
+            for path in &models {
+                match routh_compiler::model::load(path) {
+                    Ok(m) => checked.push(m),
+                    Err(d) => errors.push(d.to_string()),
+                }
+            }
+            if !errors.is_empty() {
+                return Err(Failure::Model(errors.join("\n\n")));
+            }
+            match format {
+                DataFormat::Text => Ok(checked
+                    .iter()
+                    .map(|m| format!("{}ok: {} checks", m.summary(), m.file))
+                    .collect::<Vec<_>>()
+                    .join("\n\n")),
+                DataFormat::Json => json::render(&json::check(&checked)).map_err(Failure::Runtime),
+            }
+        }
+        Command::Simplify { expr, format } => {
+            let e = parse_expr(&mut cas, &expr).map_err(|e| Failure::Usage(e.to_string()))?;
+            let s = cas.simplify(e).map_err(cas_failure)?;
+            render(&cas, s, format)
+        }
+        Command::Diff { expr, var, format } => {
+            let x = parse_var(&var).map_err(|e| Failure::Usage(format!("error: {e}")))?;
+            let e = parse_expr(&mut cas, &expr).map_err(|e| Failure::Usage(e.to_string()))?;
+            let d = cas.diff(e, &x);
+            let s = cas.simplify(d).map_err(cas_failure)?;
+            render(&cas, s, format)
+        }
+        Command::Completions { shell } => {
+            let mut script = Vec::new();
+            clap_complete::generate(shell, &mut Cli::command(), "routh", &mut script);
+            Ok(String::from_utf8_lossy(&script).trim_end().to_string())
+        }
+    }
+}
+
+/// A progress bar on standard error, drawn only on a terminal.
+fn bar(label: &str, frac: f64) {
+    use std::io::Write;
+    let filled = (frac.clamp(0.0, 1.0) * 30.0) as usize;
+    let mut e = std::io::stderr().lock();
+    let _ = write!(
+        e,
+        "\r[{}{}] {:3.0}%  {:40}",
+        "#".repeat(filled),
+        " ".repeat(30 - filled),
+        frac * 100.0,
+        label.chars().take(40).collect::<String>()
+    );
+    let _ = e.flush();
+}
+
+/// `routh reproduce`.
+fn reproduce(chapters: &[u32], out: &Path) -> Result<String, Failure> {
+    use std::io::IsTerminal;
+    crate::reproduce::chosen(chapters).map_err(Failure::Usage)?;
+    out_dir(out)?;
+    let start = std::time::Instant::now();
+    let tty = std::io::stderr().is_terminal();
+    let files = crate::reproduce::reproduce(out, chapters, &mut |what, done, total| {
+        if tty {
+            bar(what, done as f64 / total.max(1) as f64);
+        }
+    });
+    if tty {
+        eprint!("\r{:90}\r", "");
+    }
+    let files = files.map_err(Failure::Runtime)?;
+    Ok(format!(
+        "wrote {} files to {} in {:.1} s; open {}",
+        files.len(),
+        out.display(),
+        start.elapsed().as_secs_f64(),
+        out.join("report.md").display()
+    ))
+}
+
+/// `routh simulate`: the CSV goes to `out` (then a summary is printed) or
+/// is the output; a progress bar shows on a terminal.
+fn simulate(
+    model: &Path,
+    request: routh_analysis::simulate::command::Request,
+    out: Option<&Path>,
+) -> Result<String, Failure> {
+    use std::io::{IsTerminal, Write};
+    let start = std::time::Instant::now();
+    let t_end = request.t_end;
+    let tty = std::io::stderr().is_terminal();
+    let mut last = start;
+    let mut shown = false;
+    let progress = |t: f64| {
+        // After half a second, at most ten updates a second.
+        if !tty || last.elapsed().as_millis() < 100 || start.elapsed().as_millis() < 500 {
+            return;
+        }
+        last = std::time::Instant::now();
+        shown = true;
+        let frac = (t / t_end).clamp(0.0, 1.0);
+        let filled = (frac * 30.0) as usize;
+        let mut e = std::io::stderr().lock();
+        let _ = write!(
+            e,
+            "\r[{}{}] {:3.0}%  t = {t:.4}",
+            "#".repeat(filled),
+            " ".repeat(30 - filled),
+            frac * 100.0
+        );
+        let _ = e.flush();
+    };
+    let result = routh_analysis::simulate::command::simulate(model, &request, progress);
+    if tty {
+        // Clear the bar (it is only drawn on a terminal).
+        eprint!("\r{:60}\r", "");
+    }
+    let outcome = result?;
+    for u in &outcome.zero_inputs {
+        eprintln!("note: input {u} not given (--input): held at 0");
+    }
+    let traj = &outcome.trajectory;
+    let csv = traj.to_csv();
+    let s = &traj.stats;
+    let summary = format!(
+        "simulated {} to t = {}{}: {} steps ({} rejected), {} right-hand sides, {} Jacobians, in {:.1} ms",
+        outcome.model.name,
+        traj.last().map_or(0.0, |r| r[0]),
+        traj.stopped.map_or(String::new(), |t| format!(" (stopped at {t})")),
+        s.steps,
+        s.rejected,
+        s.rhs_evals,
+        s.jacobian_evals,
+        start.elapsed().as_secs_f64() * 1e3
+    );
+    match out {
+        Some(path) => {
+            crate::commands::write(path, &csv)?;
+            Ok(format!(
+                "{summary}\nwrote {} rows to {}",
+                traj.rows.len(),
+                path.display()
+            ))
+        }
+        None => {
+            eprintln!("{summary}");
+            Ok(csv.trim_end().to_string())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(out) => {
+            use std::io::Write as _;
+            // A closed pipe (`routh derive ... | head`) is not an error.
+            let mut stdout = std::io::stdout().lock();
+            let _ = writeln!(stdout, "{out}");
+            ExitCode::SUCCESS
+        }
+        Err(failure) => {
+            eprintln!("{}", failure.message());
+            ExitCode::from(failure.code())
+        }
+    }
+}

@@ -1,0 +1,615 @@
+//! Lowering: every function of the `Reduced` trait as a straight-line
+//! [`Program`], one stage per function.
+//!
+//! Each expression is rewritten first (partial fractions over simple
+//! denominators, `N/(m·d)` → `Q/d + R'/m`, and the content of sums taken
+//! out), then lowered; for each output the sine- or cosine-reduced
+//! trigonometric form ([`Cas::cosine_reduced_form`]) that makes the whole
+//! function cheaper is chosen.
+
+use num_traits::Zero;
+
+use super::program::{self, LowerError, OpCount, Program};
+use super::{sym_ident, Args, CodegenError, CurvatureFunction, Function, Programs};
+use crate::cas::{Cas, ExprId, Node, Symbol, Q};
+use crate::mechanics::Reduction;
+use crate::model::Model;
+
+/// Lowers every function of `model`'s `Reduced` implementation.
+pub(super) fn programs(model: &Model, red: &Reduction) -> Result<Programs, CodegenError> {
+    for p in &model.params {
+        super::ident(&p.name)?;
+    }
+    let mut g = Lowering {
+        model,
+        red,
+        cas: red.cas.clone(),
+        params: model.params.iter().map(|p| Symbol::new(&p.name, 0)).collect(),
+        ops: Vec::new(),
+    };
+    let xi = g.xi_intermediates();
+    let rows = g.rows().to_vec();
+    let rhs = g.function("rhs", Args::Tx, &xi, &rows)?;
+    let (jacobian, jacobian_entries) = g.jacobian(&xi, &rows)?;
+    let body_velocity = g.function("body_velocity", Args::Tx, &[], &red.equations.xi)?;
+    let velocity_rows = g.velocity_rows();
+    let velocities = g.function("velocities", Args::Tx, &xi, &velocity_rows)?;
+    let state_from = g.state_from()?;
+    let locked_inertia = g.shape_function("locked_inertia", red.locked_inertia.as_ref())?;
+    let mechanical_connection =
+        g.shape_function("mechanical_connection", red.mechanical_connection.as_ref())?;
+    let stokes_connection = g.shape_function("stokes_connection", red.stokes_connection.as_ref())?;
+    let nonholonomic_connection =
+        g.shape_function("nonholonomic_connection", red.nonholonomic_connection.as_ref())?;
+    let curvature = g.curvature()?;
+    let energy = g.energy()?;
+    let spatial_momentum = match &red.spatial_momentum {
+        Some(j) => Some(g.function("spatial_momentum", Args::Qv, &[], j)?),
+        None => None,
+    };
+    let cons: Vec<ExprId> = model.constraints.iter().map(|c| c.expr).collect();
+    let constraint_residuals = g.function("constraint_residuals", Args::Qv, &[], &cons)?;
+    let outputs = g.outputs(&xi, &velocity_rows)?;
+    Ok(Programs {
+        rhs,
+        jacobian,
+        jacobian_entries,
+        body_velocity,
+        velocities,
+        state_from,
+        locked_inertia,
+        mechanical_connection,
+        stokes_connection,
+        nonholonomic_connection,
+        curvature,
+        energy,
+        spatial_momentum,
+        constraint_residuals,
+        outputs,
+        ops: g.ops,
+    })
+}
+
+struct Lowering<'a> {
+    model: &'a Model,
+    red: &'a Reduction,
+    cas: Cas,
+    params: Vec<Symbol>,
+    ops: Vec<(&'static str, OpCount)>,
+}
+
+impl Lowering<'_> {
+    /// The symbols a function of `args` reads, in input order: its
+    /// arguments, then the parameters.
+    fn inputs(&self, args: Args) -> Result<Vec<Symbol>, CodegenError> {
+        let mut out = Vec::new();
+        match args {
+            Args::Tx => {
+                out.push(Symbol::new("t", 0));
+                out.extend(self.red.equations.state.iter().cloned());
+                out.extend(self.red.equations.inputs.iter().cloned());
+            }
+            Args::Qv => {
+                let coords = self.model.coordinates();
+                out.extend(coords.iter().map(|c| Symbol::new(c, 0)));
+                out.extend(coords.iter().map(|c| Symbol::new(c, 1)));
+            }
+            Args::R => out.extend(self.model.shape_coords.iter().map(|c| Symbol::new(c, 0))),
+        }
+        // Every input becomes a local of the generated code.
+        for s in &out {
+            sym_ident(s)?;
+        }
+        out.extend(self.params.iter().cloned());
+        Ok(out)
+    }
+
+    /// Lowers `outputs` (with `intermediates` computed first and bound to
+    /// their symbols) into the program of `function`.
+    fn function(
+        &mut self,
+        function: &'static str,
+        args: Args,
+        intermediates: &[(Symbol, ExprId)],
+        outputs: &[ExprId],
+    ) -> Result<Function, CodegenError> {
+        let syms = self.inputs(args)?;
+        let mut p = Program::new(&syms);
+        p.set_invariant(&self.params);
+        let err = |source| CodegenError::Lower { function, source };
+        let mut inter = Vec::with_capacity(intermediates.len());
+        for (s, e) in intermediates {
+            if syms.contains(s) {
+                continue;
+            }
+            let e = split_fractions(&mut self.cas, *e);
+            let e = take_out_content(&mut self.cas, e);
+            p.prefer(&self.cas, e);
+            inter.push((s, e));
+        }
+        for (s, e) in inter {
+            let v = p.lower(&self.cas, e).map_err(err)?;
+            let v = p.positive(v);
+            p.bind(s.clone(), v);
+        }
+        let candidates = self.candidates(outputs);
+        let choice = choose_forms(&self.cas, &p, &candidates).map_err(err)?;
+        let (p, outs) = build(&self.cas, &p, &candidates, &choice).map_err(err)?;
+        let program = p.finish(&outs);
+        let count = program.count();
+        match self.ops.iter_mut().find(|(n, _)| *n == function) {
+            Some((_, c)) => {
+                c.add += count.add;
+                c.mul += count.mul;
+                c.div += count.div;
+                c.neg += count.neg;
+                c.func += count.func;
+            }
+            None => self.ops.push((function, count)),
+        }
+        Ok(Function {
+            program,
+            args,
+            arity: syms.len() - self.params.len(),
+        })
+    }
+
+    /// Each output in its canonical form (sines to the first power) and,
+    /// where it differs, with cosines to the first power; both rewritten.
+    fn candidates(&mut self, outputs: &[ExprId]) -> Vec<Vec<ExprId>> {
+        let mut candidates = Vec::with_capacity(outputs.len());
+        for &e in outputs {
+            let mut cs = vec![e];
+            if let Some(alt) = self.cas.cosine_reduced_form(e) {
+                cs.push(alt);
+            }
+            let cs = cs
+                .into_iter()
+                .map(|c| {
+                    let c = split_fractions(&mut self.cas, c);
+                    take_out_content(&mut self.cas, c)
+                })
+                .collect();
+            candidates.push(cs);
+        }
+        candidates
+    }
+
+    fn xi_intermediates(&self) -> Vec<(Symbol, ExprId)> {
+        self.red
+            .xi
+            .iter()
+            .cloned()
+            .zip(self.red.equations.xi.iter().copied())
+            .collect()
+    }
+
+    /// Rows of the right-hand side, with ξ as intermediates.
+    fn rows(&self) -> &[ExprId] {
+        let eq = &self.red.equations;
+        if eq.staged.len() == eq.rhs.len() {
+            &eq.staged
+        } else {
+            &eq.rhs
+        }
+    }
+
+    /// The velocity of every coordinate, in state terms (ξ intermediates).
+    fn velocity_rows(&self) -> Vec<ExprId> {
+        let eq = &self.red.equations;
+        let rows = self.rows();
+        self.model
+            .coordinates()
+            .iter()
+            .map(|c| {
+                let s = Symbol::new(c, 0);
+                let i = eq
+                    .state
+                    .iter()
+                    .position(|x| *x == s)
+                    .expect("every coordinate is in the state");
+                rows[i]
+            })
+            .collect()
+    }
+
+    /// The Jacobian of the right-hand side, by the chain rule through ξ:
+    /// its program and the `(row, column)` of each output (the entries
+    /// that are not identically zero).
+    fn jacobian(
+        &mut self,
+        xi: &[(Symbol, ExprId)],
+        rows: &[ExprId],
+    ) -> Result<(Function, Vec<(usize, usize)>), CodegenError> {
+        let state = self.red.equations.state.clone();
+        let mut entries: Vec<(usize, usize, ExprId)> = Vec::new();
+        let cas = &mut self.cas;
+        let dxi: Vec<Vec<ExprId>> = xi
+            .iter()
+            .map(|(_, e)| state.iter().map(|s| cas.diff(*e, s)).collect())
+            .collect();
+        for (r, &row) in rows.iter().enumerate() {
+            let drow_xi: Vec<ExprId> = xi.iter().map(|(s, _)| cas.diff(row, s)).collect();
+            for (c, s) in state.iter().enumerate() {
+                let mut terms = vec![cas.diff(row, s)];
+                for (i, &d) in drow_xi.iter().enumerate() {
+                    if cas.arena().as_num(d).is_some_and(|q| q.is_zero()) {
+                        continue;
+                    }
+                    terms.push(cas.mul2(d, dxi[i][c]));
+                }
+                let e = cas.add(&terms);
+                if !cas.arena().as_num(e).is_some_and(|q| q.is_zero()) {
+                    entries.push((r, c, e));
+                }
+            }
+        }
+        let exprs: Vec<ExprId> = entries.iter().map(|e| e.2).collect();
+        let f = self.function("jacobian", Args::Tx, xi, &exprs)?;
+        Ok((f, entries.iter().map(|&(r, c, _)| (r, c)).collect()))
+    }
+
+    /// The reduced state from coordinates and velocities: the coordinates
+    /// themselves and the momenta, with the body velocity intermediate.
+    fn state_from(&mut self) -> Result<Function, CodegenError> {
+        let red = self.red;
+        let body_xi: Vec<(Symbol, ExprId)> = red
+            .xi
+            .iter()
+            .cloned()
+            .zip(red.group.body_velocity.iter().copied())
+            .collect();
+        let momenta = self.momenta();
+        let mut state = Vec::with_capacity(red.equations.state.len());
+        for s in &red.equations.state {
+            if let Some(i) = red.momenta.iter().position(|p| p == s) {
+                state.push(momenta[i]);
+            } else {
+                state.push(self.cas.symbol(s.clone()));
+            }
+        }
+        self.function("state_from", Args::Qv, &body_xi, &state)
+    }
+
+    /// The momenta of the state in coordinates and velocities, with the
+    /// body velocity as the symbols `xi_…` (bound by the caller): the body
+    /// momentum, projected on the constrained fiber's basis if there is one.
+    fn momenta(&mut self) -> Vec<ExprId> {
+        let red = self.red;
+        if red.momenta.is_empty() {
+            return Vec::new();
+        }
+        let mu = red
+            .body_momentum
+            .clone()
+            .expect("momenta come with a Lagrangian");
+        match (&red.constraint_basis, &red.momentum_inverse) {
+            (Some(f), Some(_)) => {
+                let cas = &mut self.cas;
+                (0..f.cols())
+                    .map(|a| {
+                        let terms: Vec<ExprId> = (0..f.rows())
+                            .map(|k| cas.mul2(mu[k], f.get(k, a)))
+                            .collect();
+                        cas.add(&terms)
+                    })
+                    .collect()
+            }
+            _ => mu,
+        }
+    }
+
+    /// A matrix over shape space, row by row, if the model has it.
+    fn shape_function(
+        &mut self,
+        function: &'static str,
+        mat: Option<&crate::cas::Matrix>,
+    ) -> Result<Option<Function>, CodegenError> {
+        let Some(mat) = mat else {
+            return Ok(None);
+        };
+        let es: Vec<ExprId> = (0..mat.rows())
+            .flat_map(|i| (0..mat.cols()).map(move |j| (i, j)))
+            .map(|(i, j)| mat.get(i, j))
+            .collect();
+        self.function(function, Args::R, &[], &es).map(Some)
+    }
+
+    /// `DA(∂_i, ∂_j)`, `i < j`, of every connection present.
+    fn curvature(&mut self) -> Result<Vec<CurvatureFunction>, CodegenError> {
+        let mut out = Vec::new();
+        for (&connection, curv) in &self.red.curvature {
+            for ((i, j), v) in curv {
+                let (i, j) = (*i, *j);
+                let function = self.function("curvature", Args::R, &[], v)?;
+                out.push(CurvatureFunction {
+                    connection,
+                    i,
+                    j,
+                    function,
+                });
+            }
+        }
+        Ok(out)
+    }
+
+    /// `Σ v ∂L/∂v − L`, if the model has a Lagrangian.
+    fn energy(&mut self) -> Result<Option<Function>, CodegenError> {
+        match crate::mechanics::energy(&mut self.cas, self.model) {
+            Some(e) => {
+                let e = self.cas.simplify(e).unwrap_or(e);
+                self.function("energy", Args::Qv, &[], &[e]).map(Some)
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// The named outputs, with ξ and the configuration velocities bound.
+    fn outputs(
+        &mut self,
+        xi: &[(Symbol, ExprId)],
+        velocity_rows: &[ExprId],
+    ) -> Result<Function, CodegenError> {
+        let mut inter = xi.to_vec();
+        for (c, &row) in self.model.coordinates().iter().zip(velocity_rows) {
+            inter.push((Symbol::new(c, 1), row));
+        }
+        let outs: Vec<ExprId> = self.model.outputs.iter().map(|o| o.expr).collect();
+        self.function("outputs", Args::Tx, &inter, &outs)
+    }
+}
+
+/// The program `base` extended by the `choice` of each output's candidate
+/// forms, and the outputs' values.
+fn build(
+    cas: &Cas,
+    base: &Program,
+    candidates: &[Vec<ExprId>],
+    choice: &[usize],
+) -> Result<(Program, Vec<program::V>), LowerError> {
+    let mut p = base.clone();
+    let mut outs = Vec::with_capacity(choice.len());
+    for (cs, &k) in candidates.iter().zip(choice) {
+        let v = p.lower(cas, cs[k])?;
+        outs.push(p.positive(v));
+    }
+    Ok((p, outs))
+}
+
+/// Which candidate form of each output makes the program cheapest: greedily
+/// first, then (for a handful of choices) revisited with every other output
+/// in place.
+fn choose_forms(
+    cas: &Cas,
+    base: &Program,
+    candidates: &[Vec<ExprId>],
+) -> Result<Vec<usize>, LowerError> {
+    let mut choice = vec![0usize; candidates.len()];
+    let mut greedy = base.clone();
+    for (i, cs) in candidates.iter().enumerate() {
+        let mut best: Option<(usize, Program)> = None;
+        for (k, &c) in cs.iter().enumerate() {
+            let mut trial = greedy.clone();
+            trial.lower(cas, c)?;
+            let cost = trial.len() - greedy.len();
+            if best.as_ref().is_none_or(|b| cost < b.0) {
+                best = Some((cost, trial));
+                choice[i] = k;
+            }
+        }
+        greedy = best.expect("one candidate at least").1;
+    }
+    let total = |choice: &[usize]| -> Result<usize, LowerError> {
+        let (p, outs) = build(cas, base, candidates, choice)?;
+        Ok(p.finish(&outs).count().total())
+    };
+    let open: Vec<usize> = (0..candidates.len())
+        .filter(|&i| candidates[i].len() > 1)
+        .collect();
+    if !open.is_empty() && open.len() <= 12 {
+        let mut cost = total(&choice)?;
+        for _round in 0..2 {
+            let mut improved = false;
+            for &i in &open {
+                for k in 0..candidates[i].len() {
+                    if k == choice[i] {
+                        continue;
+                    }
+                    let mut c2 = choice.clone();
+                    c2[i] = k;
+                    let t = total(&c2)?;
+                    if t < cost {
+                        cost = t;
+                        choice = c2;
+                        improved = true;
+                    }
+                }
+            }
+            if !improved {
+                break;
+            }
+        }
+    }
+    Ok(choice)
+}
+
+/// Splits a fraction over a product of denominators into partial
+/// fractions where that is cheaper: `N/(m·d)` with `N = m·Q + R` and `R`
+/// divisible by `d` is `Q/d + (R/d)/m` (the body velocity `I⁻¹p` has this
+/// shape: `p_y/m − l ξ_θ` rather than one fraction over `m (J_B + J_J)`).
+/// Applied to each term of a sum.
+fn split_fractions(cas: &mut Cas, e: ExprId) -> ExprId {
+    let terms: Vec<ExprId> = match cas.arena().node(e) {
+        Node::Add(xs) => xs.to_vec(),
+        _ => return split_term(cas, e),
+    };
+    let split: Vec<ExprId> = terms.iter().map(|&t| split_term(cas, t)).collect();
+    if split == terms {
+        return e;
+    }
+    cas.add(&split)
+}
+
+/// `e` with the factors common to all terms of its sums taken out
+/// (`a·x + a·y` as `a·(x + y)`), in every factor of every term: a sum
+/// divided by a denominator then shares its quotient with other values.
+fn take_out_content(cas: &mut Cas, e: ExprId) -> ExprId {
+    let terms: Vec<ExprId> = match cas.arena().node(e) {
+        Node::Add(xs) => xs.to_vec(),
+        _ => vec![e],
+    };
+    let mut out = Vec::with_capacity(terms.len());
+    for t in &terms {
+        let fs: Vec<ExprId> = match cas.arena().node(*t) {
+            Node::Mul(xs) => xs.to_vec(),
+            _ => vec![*t],
+        };
+        let fs2: Vec<ExprId> = fs.iter().map(|&f| content_form(cas, f)).collect();
+        out.push(if fs2 == fs { *t } else { cas.mul(&fs2) });
+    }
+    if out == terms {
+        return e;
+    }
+    if terms.len() == 1 {
+        return out[0];
+    }
+    cas.add(&out)
+}
+
+/// A sum with its common monomial factor outside: `content · (sum/content)`.
+fn content_form(cas: &mut Cas, s: ExprId) -> ExprId {
+    let Node::Add(xs) = cas.arena().node(s) else {
+        return s;
+    };
+    let xs = xs.to_vec();
+    let a = cas.arena();
+    // (base, exponent) of the positive integer powers of a term.
+    let powers = |t: ExprId| -> Vec<(ExprId, i64)> {
+        let fs: Vec<ExprId> = match a.node(t) {
+            Node::Mul(ys) => ys.to_vec(),
+            _ => vec![t],
+        };
+        fs.into_iter()
+            .filter_map(|f| match a.node(f) {
+                Node::Num(_) => None,
+                Node::Pow(b, k) => a
+                    .as_num(*k)
+                    .filter(|q| q.is_integer() && q.is_positive())
+                    .and_then(|q| q.small())
+                    .map(|(n, _)| (*b, n)),
+                _ => Some((f, 1)),
+            })
+            .collect()
+    };
+    let mut common = powers(xs[0]);
+    for &t in &xs[1..] {
+        let p = powers(t);
+        common = common
+            .into_iter()
+            .filter_map(|(b, k)| p.iter().find(|x| x.0 == b).map(|x| (b, k.min(x.1))))
+            .collect();
+        if common.is_empty() {
+            return s;
+        }
+    }
+    let content: Vec<ExprId> = common.iter().map(|&(b, k)| cas.powi(b, k)).collect();
+    let content = cas.mul(&content);
+    let m1 = cas.int(-1);
+    let inv = cas.pow(content, m1);
+    let inner: Vec<ExprId> = xs.iter().map(|&t| cas.mul2(t, inv)).collect();
+    let inner = cas.add(&inner);
+    cas.mul2(content, inner)
+}
+
+fn split_term(cas: &mut Cas, t: ExprId) -> ExprId {
+    let Node::Mul(fs) = cas.arena().node(t) else {
+        return t;
+    };
+    let fs = fs.to_vec();
+    let a = cas.arena();
+    let is_inv = |f: ExprId| match a.node(f) {
+        Node::Pow(_, k) => a.as_num(*k).is_some_and(|q| q.is_negative()),
+        _ => false,
+    };
+    let sums: Vec<ExprId> = fs
+        .iter()
+        .copied()
+        .filter(|&f| matches!(a.node(f), Node::Add(_)))
+        .collect();
+    let invs: Vec<ExprId> = fs.iter().copied().filter(|&f| is_inv(f)).collect();
+    if sums.len() != 1 || invs.len() < 2 {
+        return t;
+    }
+    let n = sums[0];
+    let Node::Add(nterms) = a.node(n) else {
+        return t;
+    };
+    let nterms = nterms.to_vec();
+    let others: Vec<ExprId> = fs
+        .iter()
+        .copied()
+        .filter(|&f| f != n && !is_inv(f))
+        .collect();
+    for (i, &inv) in invs.iter().enumerate() {
+        let a = cas.arena();
+        let Node::Pow(b, k) = *a.node(inv) else {
+            continue;
+        };
+        let minus_one = Q::from_integer((-1).into());
+        if !matches!(a.node(b), Node::Sym(_)) || a.as_num(k) != Some(&minus_one) {
+            continue;
+        }
+        let has_b = |t: ExprId| {
+            match a.node(t) {
+            Node::Mul(xs) => xs.contains(&b) || xs.iter().any(|&x| matches!(a.node(x), Node::Pow(bb, kk) if *bb == b && a.as_num(*kk).is_some_and(|q| q.is_positive()))),
+            _ => t == b,
+        }
+        };
+        let (div, rest): (Vec<ExprId>, Vec<ExprId>) = nterms.iter().partition(|&&t| has_b(t));
+        if div.is_empty() || rest.is_empty() {
+            continue;
+        }
+        let other_den: Vec<ExprId> = invs
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != i)
+            .map(|(_, &d)| d)
+            .collect();
+        let r = cas.add(&rest);
+        let mut rd = vec![r];
+        rd.extend(&other_den);
+        let rq = cas.mul(&rd);
+        let Ok(rq) = cas.simplify(rq) else {
+            continue;
+        };
+        if has_denominator(cas, rq) {
+            continue;
+        }
+        let q: Vec<ExprId> = div.iter().map(|&t| cas.mul2(t, inv)).collect();
+        let q = cas.add(&q);
+        let mut p1 = others.clone();
+        p1.push(q);
+        p1.extend(&other_den);
+        let p1 = cas.mul(&p1);
+        let mut p2 = others.clone();
+        p2.push(rq);
+        p2.push(inv);
+        let p2 = cas.mul(&p2);
+        return cas.add2(p1, p2);
+    }
+    t
+}
+
+/// Whether `e` divides by anything.
+fn has_denominator(cas: &Cas, e: ExprId) -> bool {
+    let a = cas.arena();
+    match a.node(e) {
+        Node::Pow(b, k) => {
+            a.as_num(*k).is_some_and(|q| q.is_negative()) || has_denominator(cas, *b)
+        }
+        Node::Add(xs) | Node::Mul(xs) => xs.iter().any(|&x| has_denominator(cas, x)),
+        Node::Func(_, x) => has_denominator(cas, *x),
+        _ => false,
+    }
+}
+

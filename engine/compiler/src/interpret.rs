@@ -1,0 +1,402 @@
+//! A model file loaded at run time, evaluated by the engine's numeric tape:
+//! the same [`Reduced`] interface as generated code, without compiling.
+//!
+//! Each function is the straight-line program code generation prints,
+//! interpreted by a [`Tape`]. The trait's methods return dynamically sized
+//! nalgebra vectors (one allocation each); the `*_into` methods with a
+//! [`Scratch`] are allocation-free.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use nalgebra::{DMatrix, DVector};
+
+use routh_runtime::{Connection, Info, Reduced};
+
+use crate::cas::Tape;
+use crate::codegen::{self, CodegenError, Programs};
+use crate::compile::{compile, compile_model, CompileError, Compiled, Options, Source};
+use crate::model::Model;
+
+/// Why a model cannot be interpreted.
+#[derive(Debug, thiserror::Error)]
+pub enum InterpretError {
+    /// The model file does not check (the rendered diagnostics).
+    #[error("{0}")]
+    Model(String),
+    /// The reduction or lowering failed.
+    #[error(transparent)]
+    Codegen(#[from] CodegenError),
+    /// `set_parameter` with a name the model does not declare.
+    #[error("model `{model}` has no parameter `{name}` (its parameters: {known})")]
+    UnknownParameter {
+        /// The model.
+        model: String,
+        /// The name asked for.
+        name: String,
+        /// The model's parameters.
+        known: String,
+    },
+}
+
+impl From<CompileError> for InterpretError {
+    fn from(e: CompileError) -> InterpretError {
+        match e {
+            CompileError::Model(d) => InterpretError::Model(d.to_string()),
+            CompileError::Reduce(e) => InterpretError::Codegen(CodegenError::Reduce(e)),
+            CompileError::Codegen(e) => InterpretError::Codegen(e),
+        }
+    }
+}
+
+/// One function: its tape, and how many inputs precede the parameters.
+#[derive(Clone, Debug)]
+struct Function {
+    tape: Tape,
+    args: usize,
+}
+
+impl Function {
+    fn new(f: &codegen::Function, params: usize) -> Function {
+        Function {
+            tape: f.program.to_tape(f.arity + params),
+            args: f.arity,
+        }
+    }
+}
+
+/// Reusable buffers for the allocation-free `*_into` methods.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    inputs: Vec<f64>,
+    regs: Vec<f64>,
+    /// The [`Interpreted::stamp`] the right-hand side's registers were
+    /// prepared for (constants and parameters in place).
+    prepared: Option<u64>,
+}
+
+/// Stamps of parameter sets: a new one at every change.
+static STAMPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+fn stamp() -> u64 {
+    STAMPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
+/// The tape of every function of the `Reduced` trait.
+#[derive(Clone, Debug)]
+struct Tapes {
+    rhs: Function,
+    jacobian: Function,
+    body_velocity: Function,
+    velocities: Function,
+    state_from: Function,
+    locked_inertia: Option<Function>,
+    /// By [`Connection`], in [`Connection::ALL`] order.
+    connections: [Option<Function>; 3],
+    /// `DA(∂_i, ∂_j)`, `i < j`, of the connections that have curvature.
+    curvature: BTreeMap<(Connection, usize, usize), Function>,
+    /// The connections with curvature (two shape coordinates or more).
+    curved: Vec<Connection>,
+    energy: Option<Function>,
+    spatial_momentum: Option<Function>,
+    constraint_residuals: Function,
+    outputs: Function,
+}
+
+impl Tapes {
+    fn new(p: &Programs, curved: Vec<Connection>, params: usize) -> Tapes {
+        let f = |f: &codegen::Function| Function::new(f, params);
+        Tapes {
+            rhs: f(&p.rhs),
+            jacobian: f(&p.jacobian),
+            body_velocity: f(&p.body_velocity),
+            velocities: f(&p.velocities),
+            state_from: f(&p.state_from),
+            locked_inertia: p.locked_inertia.as_ref().map(f),
+            connections: Connection::ALL.map(|c| p.connection(c).map(f)),
+            curvature: p
+                .curvature
+                .iter()
+                .map(|c| ((c.connection, c.i, c.j), f(&c.function)))
+                .collect(),
+            curved,
+            energy: p.energy.as_ref().map(f),
+            spatial_momentum: p.spatial_momentum.as_ref().map(f),
+            constraint_residuals: f(&p.constraint_residuals),
+            outputs: f(&p.outputs),
+        }
+    }
+
+    fn connection(&self, which: Connection) -> Option<&Function> {
+        let i = Connection::ALL
+            .iter()
+            .position(|&c| c == which)
+            .expect("every connection is in ALL");
+        self.connections[i].as_ref()
+    }
+}
+
+/// A reduced model interpreted from its model file.
+#[derive(Clone, Debug)]
+pub struct Interpreted {
+    info: Info,
+    params: Vec<f64>,
+    group_dim: usize,
+    shape_dim: usize,
+    tapes: Tapes,
+    jacobian_entries: Vec<(usize, usize)>,
+    /// Identifies the current parameter values (see [`Scratch`]).
+    stamp: u64,
+}
+
+impl Interpreted {
+    /// Loads, checks and reduces a model file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Interpreted, InterpretError> {
+        let c = compile(Source::File(path.as_ref()), &Options::default())?;
+        Interpreted::from_compiled(&c)
+    }
+
+    /// Interprets a checked model (parameters at their defaults).
+    pub fn new(model: &Model) -> Result<Interpreted, InterpretError> {
+        let c = compile_model(model.clone(), &Options::default())?;
+        Interpreted::from_compiled(&c)
+    }
+
+    /// Interprets a compiled model (parameters at their defaults).
+    pub fn from_compiled(c: &Compiled) -> Result<Interpreted, InterpretError> {
+        let (model, red) = (&c.model, &c.reduction);
+        let programs = c.programs().map_err(CompileError::Codegen)?;
+        let eq = &red.equations;
+        let info = Info {
+            name: model.name.clone(),
+            group: model.group.name(),
+            case: red.case.name().to_string(),
+            coordinates: model.coordinates(),
+            group_dim: red.group.dim(),
+            state: eq.state.iter().map(|s| s.to_string()).collect(),
+            inputs: eq.inputs.iter().map(|s| s.to_string()).collect(),
+            parameters: model
+                .params
+                .iter()
+                .map(|p| (p.name.clone(), p.default))
+                .collect(),
+            outputs: model.outputs.iter().map(|o| o.name.clone()).collect(),
+            constraints: model.constraints.len(),
+        };
+        let curved = red.curvature.keys().copied().collect();
+        Ok(Interpreted {
+            params: model.params.iter().map(|p| p.default).collect(),
+            info,
+            group_dim: red.group.dim(),
+            shape_dim: model.shape_coords.len(),
+            tapes: Tapes::new(&programs, curved, model.params.len()),
+            jacobian_entries: programs.jacobian_entries.clone(),
+            stamp: stamp(),
+        })
+    }
+
+    /// Sets a parameter.
+    pub fn set_parameter(&mut self, name: &str, value: f64) -> Result<(), InterpretError> {
+        match self.info.parameters.iter().position(|(n, _)| n == name) {
+            Some(i) => {
+                self.params[i] = value;
+                self.stamp = stamp();
+                Ok(())
+            }
+            None => Err(InterpretError::UnknownParameter {
+                model: self.info.name.clone(),
+                name: name.to_string(),
+                known: self
+                    .info
+                    .parameters
+                    .iter()
+                    .map(|(n, _)| n.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            }),
+        }
+    }
+
+    /// The parameters' current values, in declared order.
+    pub fn parameters(&self) -> &[f64] {
+        &self.params
+    }
+
+    /// Runs `f` on `parts` (concatenated, then the parameters).
+    fn call_into(&self, f: &Function, parts: &[&[f64]], s: &mut Scratch, out: &mut [f64]) {
+        s.inputs.clear();
+        for p in parts {
+            s.inputs.extend_from_slice(p);
+        }
+        debug_assert_eq!(s.inputs.len(), f.args, "arguments");
+        s.inputs.extend_from_slice(&self.params);
+        s.regs.resize(f.tape.register_count(), 0.0);
+        s.prepared = None;
+        f.tape.eval_into(&s.inputs, &mut s.regs, out);
+    }
+
+    fn call(&self, f: &Function, parts: &[&[f64]], n: usize) -> Vec<f64> {
+        let mut out = vec![0.0; n];
+        let mut s = Scratch::default();
+        self.call_into(f, parts, &mut s, &mut out);
+        out
+    }
+
+    /// The right-hand side into `out`, without allocating (once `scratch`
+    /// has grown).
+    ///
+    /// # Panics
+    ///
+    /// If `x`, `u` or `out` have the wrong length.
+    pub fn rhs_into(&self, t: f64, x: &[f64], u: &[f64], scratch: &mut Scratch, out: &mut [f64]) {
+        let f = &self.tapes.rhs;
+        let (ns, nu) = (self.info.state.len(), self.info.inputs.len());
+        assert_eq!(x.len(), ns, "state length");
+        assert_eq!(u.len(), nu, "input length");
+        if scratch.prepared != Some(self.stamp) {
+            scratch.regs = f.tape.registers();
+            f.tape.prepare(&mut scratch.regs);
+            scratch.regs[f.args..f.args + self.params.len()].copy_from_slice(&self.params);
+            scratch.prepared = Some(self.stamp);
+        }
+        let regs = &mut scratch.regs;
+        regs[0] = t;
+        regs[1..1 + ns].copy_from_slice(x);
+        regs[1 + ns..1 + ns + nu].copy_from_slice(u);
+        f.tape.eval_prepared(&[], regs, out);
+    }
+
+    fn shape_matrix(&self, f: Option<&Function>, r: &DVector<f64>, rows: usize) -> Option<DMatrix<f64>> {
+        let cols = self.shape_dim;
+        let v = self.call(f?, &[r.as_slice()], rows * cols);
+        Some(DMatrix::from_row_slice(rows, cols, &v))
+    }
+
+    fn tx(&self, f: &Function, t: f64, x: &DVector<f64>, u: &DVector<f64>, n: usize) -> Vec<f64> {
+        self.call(f, &[&[t], x.as_slice(), u.as_slice()], n)
+    }
+
+    fn qv(&self, f: &Function, q: &DVector<f64>, v: &DVector<f64>, n: usize) -> Vec<f64> {
+        self.call(f, &[q.as_slice(), v.as_slice()], n)
+    }
+}
+
+impl Reduced for Interpreted {
+    type State = DVector<f64>;
+    type Input = DVector<f64>;
+    type Jacobian = DMatrix<f64>;
+    type Coords = DVector<f64>;
+    type Algebra = DVector<f64>;
+    type Shape = DVector<f64>;
+    type Connection = DMatrix<f64>;
+    type Inertia = DMatrix<f64>;
+    type Outputs = DVector<f64>;
+    type Residuals = DVector<f64>;
+
+    fn info(&self) -> Info {
+        let mut info = self.info.clone();
+        for ((_, d), &v) in info.parameters.iter_mut().zip(&self.params) {
+            *d = v;
+        }
+        info
+    }
+
+    fn rhs(&self, t: f64, x: &DVector<f64>, u: &DVector<f64>) -> DVector<f64> {
+        DVector::from_vec(self.tx(&self.tapes.rhs, t, x, u, x.len()))
+    }
+
+    fn jacobian(&self, t: f64, x: &DVector<f64>, u: &DVector<f64>) -> DMatrix<f64> {
+        let n = x.len();
+        let v = self.tx(&self.tapes.jacobian, t, x, u, self.jacobian_entries.len());
+        let mut j = DMatrix::zeros(n, n);
+        for (&(r, c), &e) in self.jacobian_entries.iter().zip(&v) {
+            j[(r, c)] = e;
+        }
+        j
+    }
+
+    fn body_velocity(&self, t: f64, x: &DVector<f64>, u: &DVector<f64>) -> DVector<f64> {
+        DVector::from_vec(self.tx(&self.tapes.body_velocity, t, x, u, self.group_dim))
+    }
+
+    fn coordinates(&self, x: &DVector<f64>) -> DVector<f64> {
+        DVector::from_iterator(
+            self.info.coordinates.len(),
+            self.info.coordinates.iter().map(|c| {
+                let i = self
+                    .info
+                    .state
+                    .iter()
+                    .position(|s| s == c)
+                    .expect("every coordinate is in the state");
+                x[i]
+            }),
+        )
+    }
+
+    fn velocities(&self, t: f64, x: &DVector<f64>, u: &DVector<f64>) -> DVector<f64> {
+        let n = self.info.coordinates.len();
+        DVector::from_vec(self.tx(&self.tapes.velocities, t, x, u, n))
+    }
+
+    fn state_from(&self, q: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
+        let n = self.info.state.len();
+        DVector::from_vec(self.qv(&self.tapes.state_from, q, v, n))
+    }
+
+    fn locked_inertia(&self, r: &DVector<f64>) -> Option<DMatrix<f64>> {
+        let n = self.group_dim;
+        let v = self.call(self.tapes.locked_inertia.as_ref()?, &[r.as_slice()], n * n);
+        Some(DMatrix::from_row_slice(n, n, &v))
+    }
+
+    fn mechanical_connection(&self, r: &DVector<f64>) -> Option<DMatrix<f64>> {
+        self.shape_matrix(self.tapes.connection(Connection::Mechanical), r, self.group_dim)
+    }
+
+    fn stokes_connection(&self, r: &DVector<f64>) -> Option<DMatrix<f64>> {
+        self.shape_matrix(self.tapes.connection(Connection::Stokes), r, self.group_dim)
+    }
+
+    fn nonholonomic_connection(&self, r: &DVector<f64>) -> Option<DMatrix<f64>> {
+        self.shape_matrix(self.tapes.connection(Connection::Nonholonomic), r, self.group_dim)
+    }
+
+    fn curvature(
+        &self,
+        which: Connection,
+        r: &DVector<f64>,
+        i: usize,
+        j: usize,
+    ) -> Option<DVector<f64>> {
+        let n = self.group_dim;
+        if !self.tapes.curved.contains(&which) {
+            return None;
+        }
+        if i == j && i < self.shape_dim {
+            return Some(DVector::zeros(n));
+        }
+        let (a, b, sign) = if i < j { (i, j, 1.0) } else { (j, i, -1.0) };
+        let f = self.tapes.curvature.get(&(which, a, b))?;
+        Some(DVector::from_vec(self.call(f, &[r.as_slice()], n)) * sign)
+    }
+
+    fn energy(&self, q: &DVector<f64>, v: &DVector<f64>) -> Option<f64> {
+        Some(self.qv(self.tapes.energy.as_ref()?, q, v, 1)[0])
+    }
+
+    fn spatial_momentum(&self, q: &DVector<f64>, v: &DVector<f64>) -> Option<DVector<f64>> {
+        let f = self.tapes.spatial_momentum.as_ref()?;
+        Some(DVector::from_vec(self.qv(f, q, v, self.group_dim)))
+    }
+
+    fn constraint_residuals(&self, q: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
+        let k = self.info.constraints;
+        DVector::from_vec(self.qv(&self.tapes.constraint_residuals, q, v, k))
+    }
+
+    fn outputs(&self, t: f64, x: &DVector<f64>, u: &DVector<f64>) -> DVector<f64> {
+        let n = self.info.outputs.len();
+        DVector::from_vec(self.tx(&self.tapes.outputs, t, x, u, n))
+    }
+}

@@ -1,0 +1,1402 @@
+//! Lagrangian reduction of a checked model: every object of THEORY.md.
+
+// Index loops read like the formulas of the mechanics.
+#![allow(clippy::needless_range_loop)]
+
+use std::collections::BTreeMap;
+
+use routh_runtime::Connection;
+
+use super::group::Group;
+use crate::cas::{Cas, CasError, ExprId, Matrix, Symbol};
+use crate::model::{DriveMode, Model};
+
+/// Why a model cannot be reduced.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReduceError {
+    /// What is wrong.
+    pub message: String,
+    /// How to fix it, where a hint helps.
+    pub hint: Option<String>,
+}
+
+impl std::fmt::Display for ReduceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "error: {}", self.message)?;
+        if let Some(h) = &self.hint {
+            write!(f, "\n  = hint: {h}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for ReduceError {}
+
+impl From<CasError> for ReduceError {
+    fn from(e: CasError) -> ReduceError {
+        ReduceError {
+            message: format!("the derivation failed: {e}"),
+            hint: None,
+        }
+    }
+}
+
+fn fail<T>(message: impl Into<String>, hint: Option<&str>) -> Result<T, ReduceError> {
+    Err(ReduceError {
+        message: message.into(),
+        hint: hint.map(String::from),
+    })
+}
+
+/// The thesis's Table 1 classification.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Case {
+    /// No constraints.
+    Unconstrained,
+    /// The constraints determine `ξ` from the shape velocities.
+    PurelyKinematic,
+    /// The constraints leave the mechanical connection's horizontal motions
+    /// alone (`ω_g A_mech = ω_r`): they act only through the momenta.
+    HorizontalSymmetries,
+    /// Everything else.
+    GeneralPrincipalBundle,
+}
+
+impl Case {
+    /// The name used in reports and JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Case::Unconstrained => "unconstrained",
+            Case::PurelyKinematic => "purely kinematic",
+            Case::HorizontalSymmetries => "horizontal symmetries",
+            Case::GeneralPrincipalBundle => "general principal bundle",
+        }
+    }
+}
+
+/// Eigenvalues of the Reynolds tensor.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Eigenvalues {
+    /// In closed form.
+    Symbolic(Vec<ExprId>),
+    /// At the parameters' defaults and the shape `at` (complex values come
+    /// as `(re, im)`).
+    Numeric {
+        /// Shape coordinates and their values.
+        at: Vec<(String, f64)>,
+        /// The eigenvalues `(re, im)`, sorted.
+        values: Vec<(f64, f64)>,
+    },
+}
+
+/// A connection's curvature `DA(∂_i, ∂_j)` for every pair `i < j` of shape
+/// coordinates (a Lie algebra element each).
+pub type Curvature = Vec<((usize, usize), Vec<ExprId>)>;
+
+/// The reduced equations of motion as a first-order system.
+#[derive(Debug, Clone)]
+pub struct Equations {
+    /// The state: group coordinates, momenta, shape coordinates, then the
+    /// velocities of shape coordinates driven by acceleration or torque.
+    pub state: Vec<Symbol>,
+    /// The free inputs: `u_r` (a shape velocity or acceleration) or `tau_r`.
+    pub inputs: Vec<Symbol>,
+    /// The time derivative of each state, in time, state, inputs and
+    /// parameters.
+    pub rhs: Vec<ExprId>,
+    /// The body velocity `ξ` in the same terms.
+    pub xi: Vec<ExprId>,
+    /// The right-hand side again, with the body velocity left as the
+    /// symbols `xi_<coord>` ([`Reduction::xi`]), each standing for its
+    /// entry of [`Equations::xi`].
+    pub staged: Vec<ExprId>,
+}
+
+/// Everything derived from one model.
+#[derive(Clone)]
+pub struct Reduction {
+    /// The workspace holding every expression below.
+    pub cas: Cas,
+    /// The compact presentation of each expression of the objects and
+    /// equations ([`Cas::present`]), for reports.
+    pub shown: rustc_hash::FxHashMap<ExprId, ExprId>,
+    /// The group, instantiated on the model's coordinates.
+    pub group: Group,
+    /// Body velocity symbols `xi_<coord>`.
+    pub xi: Vec<Symbol>,
+    /// Momentum symbols (`p_<coord>`, or `p_1 …` with constraints).
+    pub momenta: Vec<Symbol>,
+    /// G-invariance verdicts (`None`: the model has no such part).
+    pub invariant_lagrangian: Option<bool>,
+    /// See above.
+    pub invariant_rayleigh: Option<bool>,
+    /// See above.
+    pub invariant_constraints: Option<bool>,
+    /// Table 1.
+    pub case: Case,
+    /// `l(ξ, r, ṙ)`.
+    pub reduced_lagrangian: Option<ExprId>,
+    /// `I_loc`.
+    pub locked_inertia: Option<Matrix>,
+    /// `B = ∂²l/∂ξ∂ṙ`.
+    pub coupling: Option<Matrix>,
+    /// `m(r) = ∂²l/∂ṙ∂ṙ`.
+    pub shape_metric: Option<Matrix>,
+    /// `m − Bᵀ I_loc⁻¹ B`.
+    pub reduced_shape_metric: Option<Matrix>,
+    /// `V(r)` (`l = ½ vᵀ M v − V`).
+    pub potential: Option<ExprId>,
+    /// `A_mech = I_loc⁻¹ B`.
+    pub mechanical_connection: Option<Matrix>,
+    /// `p = ∂l/∂ξ` in `ξ, r, ṙ`.
+    pub body_momentum: Option<Vec<ExprId>>,
+    /// `J`, the spatial momentum, in `q, q'`.
+    pub spatial_momentum: Option<Vec<ExprId>>,
+    /// `R(ξ, r, ṙ)`.
+    pub reduced_rayleigh: Option<ExprId>,
+    /// `V_loc = −∂²R/∂ξ∂ξ` (the thesis's sign).
+    pub viscosity_tensor: Option<Matrix>,
+    /// `C = ∂²R/∂ξ∂ṙ`.
+    pub viscous_coupling: Option<Matrix>,
+    /// `A_Stokes = V_hess⁻¹ C`.
+    pub stokes_connection: Option<Matrix>,
+    /// `I_loc V_hess⁻¹`.
+    pub reynolds_tensor: Option<Matrix>,
+    /// Its eigenvalues.
+    pub reynolds_eigenvalues: Option<Eigenvalues>,
+    /// Body force `F = −∂R/∂ξ` in `ξ, r, ṙ`.
+    pub body_force: Option<Vec<ExprId>>,
+    /// `ω_g(r)` (`k × dim G`).
+    pub constraint_group_form: Option<Matrix>,
+    /// `ω_r(r)` (`k × dim M`).
+    pub constraint_shape_form: Option<Matrix>,
+    /// Basis `f_α` of `𝔤^S`, as columns.
+    pub constraint_basis: Option<Matrix>,
+    /// `A_nh` (or the kinematic connection when ξ is determined).
+    pub nonholonomic_connection: Option<Matrix>,
+    /// `Ĩ⁻¹`.
+    pub momentum_inverse: Option<Matrix>,
+    /// `DA` of each connection present (with two shape coordinates or
+    /// more).
+    pub curvature: BTreeMap<Connection, Curvature>,
+    /// `ξ` in momenta, shape and shape velocities (before drives are
+    /// substituted): `-A r' + Ĩ⁻¹ p`, `-A_Stokes r'` or `-A_kin r'`.
+    pub xi_body: Vec<ExprId>,
+    /// `ṗ` in the same terms (empty without momenta).
+    pub momentum_rhs: Vec<ExprId>,
+    /// `r''` of each shape coordinate driven by acceleration or torque (in
+    /// the same terms, with inputs and laws), `None` for velocity drives.
+    pub shape_accelerations: Vec<Option<ExprId>>,
+    /// The first-order system.
+    pub equations: Equations,
+}
+
+impl Reduction {
+    /// A connection's matrix, if the model has it.
+    pub fn connection(&self, which: Connection) -> Option<&Matrix> {
+        match which {
+            Connection::Mechanical => self.mechanical_connection.as_ref(),
+            Connection::Stokes => self.stokes_connection.as_ref(),
+            Connection::Nonholonomic => self.nonholonomic_connection.as_ref(),
+        }
+    }
+}
+
+/// Names that do not clash with the model's.
+fn fresh(model: &Model, base: String) -> String {
+    let taken = |n: &str| {
+        model.coordinates().iter().any(|c| c == n) || model.params.iter().any(|p| p.name == n)
+    };
+    let mut name = base;
+    while taken(&name) {
+        name.push('_');
+    }
+    name
+}
+
+struct Ctx<'m> {
+    model: &'m Model,
+    cas: Cas,
+    group: Group,
+    /// `g → e`, `ġ → ξ`.
+    to_body: Vec<(ExprId, ExprId)>,
+    xi: Vec<Symbol>,
+    rdot: Vec<Symbol>,
+    r: Vec<Symbol>,
+    /// Invariant expressions in body form (see [`Ctx::invariance`]).
+    body: rustc_hash::FxHashMap<ExprId, ExprId>,
+}
+
+impl Ctx<'_> {
+    fn sym(&mut self, s: &Symbol) -> ExprId {
+        self.cas.symbol(s.clone())
+    }
+
+    fn simp(&mut self, e: ExprId) -> Result<ExprId, ReduceError> {
+        Ok(self.cas.simplify(e)?)
+    }
+
+    fn is_zero(&mut self, e: ExprId) -> Result<bool, ReduceError> {
+        Ok(self.cas.is_zero(e)?)
+    }
+
+    /// `e` at the identity, with group velocities replaced by `ξ`.
+    fn at_identity(&mut self, e: ExprId) -> Result<ExprId, ReduceError> {
+        if let Some(&b) = self.body.get(&e) {
+            return Ok(b);
+        }
+        let map = self.to_body.clone();
+        let s = self.cas.subst(e, &map);
+        self.simp(s)
+    }
+
+    /// `e` with the group velocities written through the body velocity,
+    /// `ġ = T(g) ξ`, in canonical form.
+    fn body_form(&mut self, e: ExprId) -> Result<ExprId, ReduceError> {
+        let xs: Vec<ExprId> = self.xi.iter().map(|x| self.cas.symbol(x.clone())).collect();
+        let gdot = self.group.reconstruct(&mut self.cas, &xs);
+        let map: Vec<(ExprId, ExprId)> = self
+            .group
+            .coords
+            .iter()
+            .zip(gdot)
+            .map(|(c, g)| (self.cas.symbol(Symbol::new(c, 1)), g))
+            .collect();
+        let s = self.cas.subst(e, &map);
+        self.simp(s)
+    }
+
+    /// Whether `e(h·q, h·q') = e(q, q')`; if not, an error naming the part.
+    ///
+    /// The body velocity is left-invariant and the action is transitive, so
+    /// `e` is invariant exactly when, written through `ξ`, it no longer
+    /// depends on the group coordinates; that form is then the reduced one.
+    fn invariance(&mut self, e: ExprId, what: &str) -> Result<(), ReduceError> {
+        let b = self.body_form(e)?;
+        let free = self.cas.free_symbols(b);
+        if !free
+            .iter()
+            .any(|s| self.group.coords.iter().any(|c| **c == *s.name))
+        {
+            self.body.insert(e, b);
+            return Ok(());
+        }
+        let map = self.group.action_map(&mut self.cas);
+        let moved = self.cas.subst(e, &map);
+        let d = self.cas.sub(moved, e);
+        if self.is_zero(d)? {
+            return Ok(());
+        }
+        // Name the term: the one whose removal makes the rest invariant, or
+        // failing that the first term that is not invariant on its own.
+        let terms = additive_terms(&mut self.cas, e)?;
+        let mut culprit = None;
+        for &t in &terms {
+            let rest = self.cas.sub(e, t);
+            let mr = self.cas.subst(rest, &map);
+            let dr = self.cas.sub(mr, rest);
+            if self.is_zero(dr)? {
+                culprit = Some(t);
+                break;
+            }
+        }
+        if culprit.is_none() {
+            for &t in &terms {
+                let mt = self.cas.subst(t, &map);
+                let dt = self.cas.sub(mt, t);
+                if !self.is_zero(dt)? {
+                    culprit = Some(t);
+                    break;
+                }
+            }
+        }
+        let term = culprit.map_or_else(|| self.cas.to_text(e), |t| self.cas.to_text(t));
+        fail(
+            format!(
+                "{what} of model `{}` is not {}-invariant: the term `{term}` changes under the group action",
+                self.model.name,
+                self.model.group.name()
+            ),
+            Some("reduction needs a symmetric model: the group coordinates may enter only through the symmetry (e.g. body velocities); remove or rewrite the term"),
+        )
+    }
+
+    /// The Hessian of `e` in `vars` and a check that `e` is a quadratic
+    /// form in them (no constant or linear part left over).
+    fn quadratic(
+        &mut self,
+        e: ExprId,
+        vars: &[Symbol],
+        what: &str,
+    ) -> Result<(Matrix, ExprId), ReduceError> {
+        let h = Matrix::hessian(&mut self.cas, e, vars)?;
+        for &x in h.entries() {
+            let free = self.cas.free_symbols(x);
+            if let Some(v) = free.iter().find(|s| vars.contains(s)) {
+                return fail(
+                    format!("{what} is not quadratic in the velocities (its second derivatives depend on `{v}`)"),
+                    Some("routh reduces kinetic energies ½ vᵀ M(r) v minus a shape potential, and quadratic Rayleigh functions"),
+                );
+            }
+        }
+        // e − ½ vᵀ H v must be free of the velocities.
+        let vs: Vec<ExprId> = vars.iter().map(|v| self.sym(v)).collect();
+        let mut terms = Vec::new();
+        for i in 0..vars.len() {
+            for j in 0..vars.len() {
+                let t = self.cas.mul(&[h.get(i, j), vs[i], vs[j]]);
+                terms.push(t);
+            }
+        }
+        let q = self.cas.add(&terms);
+        let half = self.cas.rational(1, 2);
+        let hq = self.cas.mul2(half, q);
+        let rest = self.cas.sub(e, hq);
+        let rest = self.simp(rest)?;
+        let free = self.cas.free_symbols(rest);
+        if let Some(v) = free.iter().find(|s| vars.contains(s)) {
+            return fail(
+                format!("{what} has a term linear in the velocity `{v}`"),
+                Some("routh reduces kinetic energies ½ vᵀ M(r) v minus a shape potential; gyroscopic terms are not supported"),
+            );
+        }
+        Ok((h, rest))
+    }
+}
+
+/// The additive terms of an expression, distributing one level of
+/// products over sums.
+fn additive_terms(cas: &mut Cas, e: ExprId) -> Result<Vec<ExprId>, CasError> {
+    use crate::cas::Node;
+    let e = cas.simplify(e)?;
+    Ok(match cas.node(e).clone() {
+        Node::Add(ts) => ts.to_vec(),
+        Node::Mul(fs) => {
+            let pos = fs.iter().position(|&f| matches!(cas.node(f), Node::Add(_)));
+            match pos {
+                Some(i) => {
+                    let Node::Add(ts) = cas.node(fs[i]).clone() else {
+                        unreachable!()
+                    };
+                    let others: Vec<ExprId> = fs
+                        .iter()
+                        .enumerate()
+                        .filter(|&(j, _)| j != i)
+                        .map(|(_, &f)| f)
+                        .collect();
+                    ts.iter()
+                        .map(|&t| {
+                            let mut f = others.clone();
+                            f.push(t);
+                            cas.mul(&f)
+                        })
+                        .collect()
+                }
+                None => vec![e],
+            }
+        }
+        _ => vec![e],
+    })
+}
+
+/// Sub-block of a matrix.
+fn block(m: &Matrix, rows: std::ops::Range<usize>, cols: std::ops::Range<usize>) -> Matrix {
+    let data: Vec<ExprId> = rows
+        .clone()
+        .flat_map(|i| cols.clone().map(move |j| (i, j)))
+        .map(|(i, j)| m.get(i, j))
+        .collect();
+    Matrix::new(rows.len(), cols.len(), data)
+}
+
+fn column(m: &Matrix, j: usize) -> Vec<ExprId> {
+    (0..m.rows()).map(|i| m.get(i, j)).collect()
+}
+
+fn mat_vec(cas: &mut Cas, m: &Matrix, v: &[ExprId]) -> Vec<ExprId> {
+    (0..m.rows())
+        .map(|i| {
+            let t: Vec<ExprId> = (0..m.cols()).map(|j| cas.mul2(m.get(i, j), v[j])).collect();
+            cas.add(&t)
+        })
+        .collect()
+}
+
+fn neg(cas: &mut Cas, m: &Matrix) -> Result<Matrix, CasError> {
+    let minus = cas.int(-1);
+    m.scale(cas, minus)
+}
+
+/// Reduces a model, with the compact presentation of every expression
+/// for reports ([`Reduction::text`]).
+pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
+    let mut red = reduce_unpresented(model)?;
+    red.present()?;
+    Ok(red)
+}
+
+/// Reduces a model without the presentation, for consumers that do not
+/// print the objects (code generation, the interpreter); [`Reduction::text`]
+/// then prints canonical forms.
+pub fn reduce_unpresented(model: &Model) -> Result<Reduction, ReduceError> {
+    // The reduction works in a copy of the model's workspace: the model's
+    // expressions keep their ids and their normal forms are already known.
+    let mut cas = model.cas.clone();
+    let tr = |_: &mut Cas, e: ExprId| e;
+    let group = Group::new(&mut cas, model.group, &model.group_coords)?;
+    let n = group.dim();
+    let xi: Vec<Symbol> = model
+        .group_coords
+        .iter()
+        .map(|c| Symbol::new(&fresh(model, format!("xi_{c}")), 0))
+        .collect();
+    let r = model.shape_symbols(0);
+    let rdot = model.shape_symbols(1);
+    let mut to_body = Vec::new();
+    for (c, x) in model.group_coords.iter().zip(&xi) {
+        let q = cas.symbol(Symbol::new(c, 0));
+        let v = cas.symbol(Symbol::new(c, 1));
+        let z = cas.zero();
+        let xs = cas.symbol(x.clone());
+        to_body.push((q, z));
+        to_body.push((v, xs));
+    }
+    let mut cx = Ctx {
+        model,
+        cas,
+        group,
+        to_body,
+        xi: xi.clone(),
+        rdot: rdot.clone(),
+        r: r.clone(),
+        body: Default::default(),
+    };
+    let lagrangian = model.lagrangian.map(|e| tr(&mut cx.cas, e));
+    let rayleigh = model.rayleigh.map(|e| tr(&mut cx.cas, e));
+    let constraints: Vec<ExprId> = model
+        .constraints
+        .iter()
+        .map(|c| tr(&mut cx.cas, c.expr))
+        .collect();
+
+    // Invariance.
+    if let Some(l) = lagrangian {
+        cx.invariance(l, "the Lagrangian")?;
+    }
+    if let Some(rf) = rayleigh {
+        cx.invariance(rf, "the Rayleigh function")?;
+    }
+    for (i, &c) in constraints.iter().enumerate() {
+        cx.invariance(c, &format!("constraint {}", i + 1))?;
+    }
+    let vars: Vec<Symbol> = xi.iter().chain(&rdot).cloned().collect();
+
+    // Kinetic part.
+    let mut red = Reduction {
+        cas: Cas::new(),
+        shown: Default::default(),
+        group: cx.group.clone(),
+        xi: xi.clone(),
+        momenta: Vec::new(),
+        invariant_lagrangian: lagrangian.map(|_| true),
+        invariant_rayleigh: rayleigh.map(|_| true),
+        invariant_constraints: (!constraints.is_empty()).then_some(true),
+        case: Case::Unconstrained,
+        reduced_lagrangian: None,
+        locked_inertia: None,
+        coupling: None,
+        shape_metric: None,
+        reduced_shape_metric: None,
+        potential: None,
+        mechanical_connection: None,
+        body_momentum: None,
+        spatial_momentum: None,
+        reduced_rayleigh: None,
+        viscosity_tensor: None,
+        viscous_coupling: None,
+        stokes_connection: None,
+        reynolds_tensor: None,
+        reynolds_eigenvalues: None,
+        body_force: None,
+        constraint_group_form: None,
+        constraint_shape_form: None,
+        constraint_basis: None,
+        nonholonomic_connection: None,
+        momentum_inverse: None,
+        curvature: BTreeMap::new(),
+        xi_body: Vec::new(),
+        momentum_rhs: Vec::new(),
+        shape_accelerations: Vec::new(),
+        equations: Equations {
+            state: Vec::new(),
+            inputs: Vec::new(),
+            rhs: Vec::new(),
+            xi: Vec::new(),
+            staged: Vec::new(),
+        },
+    };
+    let m_dim = r.len();
+    let mut inertia_inv = None;
+    if let Some(l) = lagrangian {
+        let lr = cx.at_identity(l)?;
+        let (h, rest) = cx.quadratic(lr, &vars, "the Lagrangian")?;
+        let i_loc = block(&h, 0..n, 0..n);
+        let b = block(&h, 0..n, n..n + m_dim);
+        let ms = block(&h, n..n + m_dim, n..n + m_dim);
+        let inv = match i_loc.inverse(&mut cx.cas) {
+            Ok(i) => i,
+            Err(CasError::Singular) => return fail(
+                "the locked inertia tensor is singular: some group direction carries no inertia",
+                Some("every group coordinate must move some mass or inertia in the Lagrangian"),
+            ),
+            Err(e) => return Err(e.into()),
+        };
+        let a = inv.mul(&mut cx.cas, &b)?;
+        // m − Bᵀ A = (d m − Bᵀ adj B) / d with d = det I and adj = d I⁻¹:
+        // the numerator is a trigonometric polynomial (a cheap canonical
+        // form), and each entry is cancelled once.
+        let d = i_loc.det(&mut cx.cas)?;
+        let adj = inv.scale(&mut cx.cas, d)?;
+        let mut rsm_data = Vec::with_capacity(m_dim * m_dim);
+        for i in 0..m_dim {
+            for j in 0..m_dim {
+                let mut terms = vec![cx.cas.mul2(d, ms.get(i, j))];
+                for k in 0..n {
+                    for l in 0..n {
+                        let p = cx.cas.mul(&[b.get(k, i), adj.get(k, l), b.get(l, j)]);
+                        terms.push(cx.cas.neg(p));
+                    }
+                }
+                let num = cx.cas.add(&terms);
+                let num = cx.simp(num)?;
+                let e = cx.cas.div(num, d);
+                rsm_data.push(cx.simp(e)?);
+            }
+        }
+        let rsm = Matrix::new(m_dim, m_dim, rsm_data);
+        let xs: Vec<ExprId> = xi.iter().map(|s| cx.cas.symbol(s.clone())).collect();
+        let rds: Vec<ExprId> = rdot.iter().map(|s| cx.cas.symbol(s.clone())).collect();
+        let ix = mat_vec(&mut cx.cas, &i_loc, &xs);
+        let br = mat_vec(&mut cx.cas, &b, &rds);
+        let mut p = Vec::with_capacity(n);
+        for (a1, b1) in ix.iter().zip(&br) {
+            let s = cx.cas.add2(*a1, *b1);
+            p.push(cx.simp(s)?);
+        }
+        // Spatial momentum J_a = Σ_i ∂L/∂q̇_i (e_a)_Q^i.
+        let mut j = Vec::with_capacity(n);
+        for a_idx in 0..n {
+            let mut t = Vec::new();
+            for (i, c) in model.group_coords.iter().enumerate() {
+                let d = cx.cas.diff(l, &Symbol::new(c, 1));
+                t.push(cx.cas.mul2(d, cx.group.generator.get(i, a_idx)));
+            }
+            let s = cx.cas.add(&t);
+            j.push(cx.simp(s)?);
+        }
+        let minus = cx.cas.int(-1);
+        let v = cx.cas.mul2(minus, rest);
+        red.potential = Some(cx.simp(v)?);
+        red.reduced_lagrangian = Some(lr);
+        red.locked_inertia = Some(i_loc);
+        red.coupling = Some(b);
+        red.shape_metric = Some(ms);
+        red.reduced_shape_metric = Some(rsm);
+        red.mechanical_connection = Some(a);
+        red.body_momentum = Some(p);
+        red.spatial_momentum = Some(j);
+        inertia_inv = Some(inv);
+    }
+
+    // Dissipation.
+    let mut v_hess_inv = None;
+    if let Some(rf) = rayleigh {
+        let rr = cx.at_identity(rf)?;
+        let (h, rest) = cx.quadratic(rr, &vars, "the Rayleigh function")?;
+        if !cx.is_zero(rest)? {
+            let t = cx.cas.to_text(rest);
+            return fail(
+                format!("the Rayleigh function has a part without velocities: `{t}`"),
+                Some("a Rayleigh function is a quadratic form in the velocities"),
+            );
+        }
+        let vh = block(&h, 0..n, 0..n);
+        let c = block(&h, 0..n, n..n + m_dim);
+        let mut f = Vec::with_capacity(n);
+        for x in &xi {
+            let d = cx.cas.diff(rr, x);
+            let nd = cx.cas.neg(d);
+            f.push(cx.simp(nd)?);
+        }
+        let det = vh.det(&mut cx.cas)?;
+        if !cx.is_zero(det)? {
+            let inv = vh.inverse(&mut cx.cas)?;
+            red.stokes_connection = Some(inv.mul(&mut cx.cas, &c)?);
+            if let Some(i_loc) = &red.locked_inertia {
+                let rt = i_loc.mul(&mut cx.cas, &inv)?;
+                red.reynolds_eigenvalues = Some(eigenvalues(&mut cx, &rt)?);
+                red.reynolds_tensor = Some(rt);
+            }
+            v_hess_inv = Some(inv);
+        }
+        red.viscosity_tensor = Some(neg(&mut cx.cas, &vh)?);
+        red.viscous_coupling = Some(c);
+        red.reduced_rayleigh = Some(rr);
+        red.body_force = Some(f);
+    }
+
+    // Constraints.
+    let mut kinematic: Option<Matrix> = None;
+    if !constraints.is_empty() {
+        let k = constraints.len();
+        let mut wg = Vec::with_capacity(k * n);
+        let mut wr = Vec::with_capacity(k * m_dim);
+        for &c in &constraints {
+            let cb = cx.at_identity(c)?;
+            let Some((coef, rest)) = cx.cas.linear_coefficients(cb, &vars)? else {
+                return fail("a constraint is not linear in the body velocities", None);
+            };
+            if !cx.is_zero(rest)? {
+                return fail(
+                    "a constraint is not homogeneous in the body velocities",
+                    None,
+                );
+            }
+            wg.extend_from_slice(&coef[..n]);
+            wr.extend_from_slice(&coef[n..]);
+        }
+        let wg = Matrix::new(k, n, wg);
+        let wr = Matrix::new(k, m_dim, wr);
+        let rank = wg.rank(&mut cx.cas)?;
+        if rank < k {
+            return fail(
+                "the constraints are dependent at the identity (or restrict the shape velocities alone)",
+                Some("drop the redundant constraint; shape velocities are inputs and cannot be constrained"),
+            );
+        }
+        if rank == n {
+            let inv = wg.inverse(&mut cx.cas)?;
+            kinematic = Some(inv.mul(&mut cx.cas, &wr)?);
+            red.case = Case::PurelyKinematic;
+        } else {
+            let Some(i_loc) = red.locked_inertia.clone() else {
+                return fail(
+                    "constraints that leave the group motion free need a Lagrangian",
+                    Some("without inertia only constraints that determine ξ (purely kinematic) are supported"),
+                );
+            };
+            let basis = wg.nullspace(&mut cx.cas)?;
+            let s = basis.len();
+            let mut fdata = vec![cx.cas.zero(); n * s];
+            for (a, v) in basis.iter().enumerate() {
+                for i in 0..n {
+                    fdata[i * s + a] = v.get(i, 0);
+                }
+            }
+            let fmat = Matrix::new(n, s, fdata);
+            let ft_i = fmat.transpose().mul(&mut cx.cas, &i_loc)?;
+            let b = red.coupling.clone().expect("a Lagrangian gives B");
+            let ft_b = fmat.transpose().mul(&mut cx.cas, &b)?;
+            // M = [ω_g; Fᵀ I], ξ = M⁻¹([−ω_r; −Fᵀ B] ṙ + [0; 1] p).
+            let mut mrows = Vec::new();
+            for i in 0..k {
+                mrows.push((0..n).map(|j| wg.get(i, j)).collect::<Vec<_>>());
+            }
+            for i in 0..s {
+                mrows.push((0..n).map(|j| ft_i.get(i, j)).collect::<Vec<_>>());
+            }
+            let mm = Matrix::from_rows(mrows);
+            let minv = mm.inverse(&mut cx.cas)?;
+            let mut rrows = Vec::new();
+            for i in 0..k {
+                rrows.push((0..m_dim).map(|j| wr.get(i, j)).collect::<Vec<_>>());
+            }
+            for i in 0..s {
+                rrows.push((0..m_dim).map(|j| ft_b.get(i, j)).collect::<Vec<_>>());
+            }
+            let a_nh = minv.mul(&mut cx.cas, &Matrix::from_rows(rrows))?;
+            let mut prow = vec![vec![cx.cas.zero(); s]; n];
+            let one = cx.cas.one();
+            for a in 0..s {
+                prow[k + a][a] = one;
+            }
+            let inv_t = minv.mul(&mut cx.cas, &Matrix::from_rows(prow))?;
+            // Table 1: horizontal symmetries when ω_g A_mech = ω_r.
+            let a_mech = red
+                .mechanical_connection
+                .clone()
+                .expect("a Lagrangian gives A");
+            let wa = wg.mul(&mut cx.cas, &a_mech)?;
+            let mut horizontal = true;
+            for (x, y) in wa.entries().to_vec().iter().zip(wr.entries().to_vec()) {
+                let d = cx.cas.sub(*x, y);
+                if !cx.is_zero(d)? {
+                    horizontal = false;
+                    break;
+                }
+            }
+            red.case = if horizontal {
+                Case::HorizontalSymmetries
+            } else {
+                Case::GeneralPrincipalBundle
+            };
+            red.constraint_basis = Some(fmat);
+            red.nonholonomic_connection = Some(a_nh);
+            red.momentum_inverse = Some(inv_t);
+        }
+        red.constraint_group_form = Some(wg);
+        red.constraint_shape_form = Some(wr);
+        if let Some(kin) = &kinematic {
+            red.nonholonomic_connection = Some(kin.clone());
+        }
+    }
+
+    // Curvatures.
+    let conns = [
+        (Connection::Mechanical, red.mechanical_connection.clone()),
+        (Connection::Stokes, red.stokes_connection.clone()),
+        (Connection::Nonholonomic, red.nonholonomic_connection.clone()),
+    ];
+    for (name, conn) in conns {
+        if let Some(a) = conn {
+            if m_dim >= 2 {
+                let c = match (name, &red.locked_inertia, &inertia_inv, &red.coupling) {
+                    (Connection::Mechanical, Some(i), Some(inv), Some(b)) => {
+                        mechanical_curvature(&mut cx, i, inv, b, &a)?
+                    }
+                    _ => curvature(&mut cx, &a)?,
+                };
+                red.curvature.insert(name, c);
+            }
+        }
+    }
+
+    red.equations = equations(&mut cx, &mut red, inertia_inv, v_hess_inv, kinematic)?;
+    red.group = cx.group;
+    red.cas = cx.cas;
+    Ok(red)
+}
+
+impl Reduction {
+    /// Every expression a report shows.
+    pub fn expressions(&self) -> Vec<ExprId> {
+        let mut out = Vec::new();
+        let mats = [
+            &self.locked_inertia,
+            &self.coupling,
+            &self.shape_metric,
+            &self.reduced_shape_metric,
+            &self.mechanical_connection,
+            &self.viscosity_tensor,
+            &self.viscous_coupling,
+            &self.stokes_connection,
+            &self.reynolds_tensor,
+            &self.constraint_group_form,
+            &self.constraint_shape_form,
+            &self.constraint_basis,
+            &self.nonholonomic_connection,
+            &self.momentum_inverse,
+        ];
+        for m in mats.into_iter().flatten() {
+            out.extend_from_slice(m.entries());
+        }
+        for v in [
+            &self.body_momentum,
+            &self.spatial_momentum,
+            &self.body_force,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            out.extend_from_slice(v);
+        }
+        out.extend(self.reduced_lagrangian);
+        out.extend(self.reduced_rayleigh);
+        out.extend(self.potential);
+        if let Some(Eigenvalues::Symbolic(v)) = &self.reynolds_eigenvalues {
+            out.extend_from_slice(v);
+        }
+        for c in self.curvature.values() {
+            for (_, v) in c {
+                out.extend_from_slice(v);
+            }
+        }
+        out.extend_from_slice(&self.equations.rhs);
+        out.extend_from_slice(&self.equations.xi);
+        out
+    }
+
+    /// Computes [`Reduction::shown`].
+    fn present(&mut self) -> Result<(), ReduceError> {
+        for e in self.expressions() {
+            if !self.shown.contains_key(&e) {
+                let p = self.cas.present(e)?;
+                self.shown.insert(e, p);
+            }
+        }
+        Ok(())
+    }
+
+    /// The compact text of an expression.
+    pub fn text(&self, e: ExprId) -> String {
+        self.cas.to_text(self.shown.get(&e).copied().unwrap_or(e))
+    }
+
+    /// The compact LaTeX of an expression.
+    pub fn latex(&self, e: ExprId) -> String {
+        self.cas.to_latex(self.shown.get(&e).copied().unwrap_or(e))
+    }
+}
+
+/// Eigenvalues in closed form for triangular and 2×2 matrices, numerically
+/// at the defaults and `r = 0` otherwise.
+fn eigenvalues(cx: &mut Ctx<'_>, m: &Matrix) -> Result<Eigenvalues, ReduceError> {
+    let n = m.rows();
+    let zero = cx.cas.zero();
+    let upper = (0..n).all(|i| (0..i).all(|j| m.get(i, j) == zero));
+    let lower = (0..n).all(|i| (i + 1..n).all(|j| m.get(i, j) == zero));
+    if upper || lower {
+        return Ok(Eigenvalues::Symbolic((0..n).map(|i| m.get(i, i)).collect()));
+    }
+    if n == 2 {
+        // (tr ± sqrt(tr² − 4 det)) / 2
+        let tr = cx.cas.add2(m.get(0, 0), m.get(1, 1));
+        let det = m.det(&mut cx.cas)?;
+        let tr2 = cx.cas.powi(tr, 2);
+        let four = cx.cas.int(4);
+        let fd = cx.cas.mul2(four, det);
+        let disc = cx.cas.sub(tr2, fd);
+        let disc = cx.simp(disc)?;
+        let root = cx.cas.sqrt(disc);
+        let half = cx.cas.rational(1, 2);
+        let mut out = Vec::new();
+        for sign in [-1, 1] {
+            let sg = cx.cas.int(sign);
+            let sr = cx.cas.mul2(sg, root);
+            let s = cx.cas.add2(tr, sr);
+            let e = cx.cas.mul2(half, s);
+            out.push(cx.simp(e)?);
+        }
+        return Ok(Eigenvalues::Symbolic(out));
+    }
+    let model = cx.model;
+    let at: Vec<(String, f64)> = model
+        .shape_coords
+        .iter()
+        .map(|c| (c.clone(), 0.0))
+        .collect();
+    let env = |s: &Symbol| {
+        model
+            .params
+            .iter()
+            .find(|p| *p.name == *s.name && s.primes == 0)
+            .map(|p| p.default)
+            .or_else(|| {
+                at.iter()
+                    .find(|(c, _)| **c == *s.name && s.primes == 0)
+                    .map(|(_, v)| *v)
+            })
+    };
+    let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
+    for i in 0..n {
+        for j in 0..n {
+            a[(i, j)] = cx.cas.eval(m.get(i, j), &env).map_err(|e| ReduceError {
+                message: format!("cannot evaluate the Reynolds tensor at the defaults: {e:?}"),
+                hint: None,
+            })?;
+        }
+    }
+    let mut values: Vec<(f64, f64)> = a
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| (z.re, z.im))
+        .collect();
+    values.sort_by(|x, y| x.partial_cmp(y).unwrap_or(std::cmp::Ordering::Equal));
+    Ok(Eigenvalues::Numeric { at, values })
+}
+
+/// The curvature of `A = I⁻¹ B` without differentiating the quotient:
+/// `∂_i A_j = I⁻¹ (∂_i B_j − (∂_i I) A_j)`, so
+/// `DA(∂_i, ∂_j) = I⁻¹ (∂_i B_j − ∂_j B_i − (∂_i I) A_j + (∂_j I) A_i) − [A_i, A_j]`;
+/// `I` and `B` are polynomial in sines and cosines, so their derivatives
+/// are cheap, and each entry is normalised once.
+fn mechanical_curvature(
+    cx: &mut Ctx<'_>,
+    i_loc: &Matrix,
+    inv: &Matrix,
+    b: &Matrix,
+    a: &Matrix,
+) -> Result<Curvature, ReduceError> {
+    // With d = det I, adj = d I⁻¹ and P = adj B (polynomial), A = P / d and
+    // DA(∂_i, ∂_j) = (adj w − [P_i, P_j]) / d², where
+    // w = d (∂_i B_j − ∂_j B_i) − (∂_i I) P_j + (∂_j I) P_i:
+    // every numerator is a trigonometric polynomial.
+    let n = a.rows();
+    let m = a.cols();
+    let d = i_loc.det(&mut cx.cas)?;
+    let adj = inv.scale(&mut cx.cas, d)?;
+    let mut pm = Vec::with_capacity(n * m);
+    for k in 0..n {
+        for j in 0..m {
+            let t: Vec<ExprId> = (0..n)
+                .map(|l| cx.cas.mul2(adj.get(k, l), b.get(l, j)))
+                .collect();
+            let e = cx.cas.add(&t);
+            pm.push(cx.simp(e)?);
+        }
+    }
+    let p = Matrix::new(n, m, pm);
+    let d_i: Vec<Matrix> = (0..m)
+        .map(|k| {
+            let rk = cx.r[k].clone();
+            let data = i_loc
+                .entries()
+                .iter()
+                .map(|&e| cx.cas.diff(e, &rk))
+                .collect();
+            Matrix::new(n, n, data)
+        })
+        .collect();
+    let d2 = cx.cas.powi(d, 2);
+    let mut out = Vec::new();
+    for i in 0..m {
+        for j in i + 1..m {
+            let (ri, rj) = (cx.r[i].clone(), cx.r[j].clone());
+            let mut w = Vec::with_capacity(n);
+            for k in 0..n {
+                let db = cx.cas.diff(b.get(k, j), &ri);
+                let db2 = cx.cas.diff(b.get(k, i), &rj);
+                let curl = cx.cas.sub(db, db2);
+                let mut t = vec![cx.cas.mul2(d, curl)];
+                for l in 0..n {
+                    let x = cx.cas.mul2(d_i[i].get(k, l), p.get(l, j));
+                    t.push(cx.cas.neg(x));
+                    t.push(cx.cas.mul2(d_i[j].get(k, l), p.get(l, i)));
+                }
+                let e = cx.cas.add(&t);
+                w.push(cx.simp(e)?);
+            }
+            let pi = column(&p, i);
+            let pj = column(&p, j);
+            let br = cx.group.bracket(&mut cx.cas, &pi, &pj);
+            let mut da = Vec::with_capacity(n);
+            for k in 0..n {
+                let mut t: Vec<ExprId> = (0..n).map(|l| cx.cas.mul2(adj.get(k, l), w[l])).collect();
+                t.push(cx.cas.neg(br[k]));
+                let num = cx.cas.add(&t);
+                let num = cx.simp(num)?;
+                let e = cx.cas.div(num, d2);
+                da.push(cx.simp(e)?);
+            }
+            out.push(((i, j), da));
+        }
+    }
+    Ok(out)
+}
+
+/// `DA(∂_i, ∂_j) = ∂A_j/∂r^i − ∂A_i/∂r^j − [A_i, A_j]`.
+fn curvature(cx: &mut Ctx<'_>, a: &Matrix) -> Result<Curvature, ReduceError> {
+    let m = a.cols();
+    let mut out = Vec::new();
+    for i in 0..m {
+        for j in i + 1..m {
+            let ai = column(a, i);
+            let aj = column(a, j);
+            let br = cx.group.bracket(&mut cx.cas, &ai, &aj);
+            let ri = cx.r[i].clone();
+            let rj = cx.r[j].clone();
+            let mut v = Vec::with_capacity(a.rows());
+            for k in 0..a.rows() {
+                let d1 = cx.cas.diff(aj[k], &ri);
+                let d2 = cx.cas.diff(ai[k], &rj);
+                let s = cx.cas.sub(d1, d2);
+                let s = cx.cas.sub(s, br[k]);
+                v.push(cx.simp(s)?);
+            }
+            out.push(((i, j), v));
+        }
+    }
+    Ok(out)
+}
+
+/// Copies an expression from one workspace into another.
+pub fn copy_expr(from: &Cas, to: &mut Cas, e: ExprId) -> ExprId {
+    use crate::cas::Node;
+    let mut memo: rustc_hash::FxHashMap<ExprId, ExprId> = rustc_hash::FxHashMap::default();
+    let mut stack = vec![e];
+    while let Some(&top) = stack.last() {
+        if memo.contains_key(&top) {
+            stack.pop();
+            continue;
+        }
+        let kids = from.children(top);
+        let pending: Vec<ExprId> = kids
+            .iter()
+            .copied()
+            .filter(|k| !memo.contains_key(k))
+            .collect();
+        if !pending.is_empty() {
+            stack.extend(pending);
+            continue;
+        }
+        let out = match from.node(top).clone() {
+            Node::Num(q) => to.num(q),
+            Node::Pi => to.pi(),
+            Node::Sym(s) => to.symbol(s),
+            Node::Add(ts) => {
+                let ys: Vec<ExprId> = ts.iter().map(|t| memo[t]).collect();
+                to.add(&ys)
+            }
+            Node::Mul(fs) => {
+                let ys: Vec<ExprId> = fs.iter().map(|t| memo[t]).collect();
+                to.mul(&ys)
+            }
+            Node::Pow(b, x) => to.pow(memo[&b], memo[&x]),
+            Node::Func(f, a) => to.func(f, memo[&a]),
+        };
+        memo.insert(top, out);
+        stack.pop();
+    }
+    memo[&e]
+}
+
+/// `r''` of the torque-driven shape coordinates (unconstrained models with
+/// inertia; acceleration-driven coordinates may be mixed in).
+fn torque_accelerations(
+    cx: &mut Ctx<'_>,
+    red: &mut Reduction,
+    momenta: &[Symbol],
+    xi_map: &[(ExprId, ExprId)],
+    pdot: &[ExprId],
+    second: &[(usize, Symbol, Option<ExprId>)],
+    torque: &[(usize, ExprId)],
+) -> Result<Vec<(usize, ExprId)>, ReduceError> {
+    let model = cx.model;
+    let Some(l) = red.reduced_lagrangian else {
+        return fail(
+            "a torque drive needs inertia: the model has no Lagrangian",
+            Some("drive the shape by velocity"),
+        );
+    };
+    if red.constraint_group_form.is_some() {
+        return fail(
+            "torque drives of constrained models are not supported: their shape equations carry the constraint multipliers",
+            Some("drive the shape by velocity or acceleration"),
+        );
+    }
+    let m_dim = cx.r.len();
+    let known: Vec<usize> = second
+        .iter()
+        .filter(|s| s.2.is_some())
+        .map(|s| s.0)
+        .collect();
+    if let Some(d) = model.drives.iter().find(|d| d.mode == DriveMode::Velocity) {
+        return fail(
+            format!(
+                "`{}` is driven by velocity while another shape coordinate is driven by torque; the torque equation needs its acceleration",
+                d.coordinate
+            ),
+            Some("drive it by acceleration instead"),
+        );
+    }
+    // π_j = ∂l/∂r'_j at ξ(p, r, r').
+    let mut pi = Vec::with_capacity(m_dim);
+    let mut dl_dr = Vec::with_capacity(m_dim);
+    let mut dr_drd = Vec::with_capacity(m_dim);
+    for j in 0..m_dim {
+        let d = cx.cas.diff(l, &cx.rdot[j].clone());
+        pi.push(cx.cas.subst(d, xi_map));
+        let dr = cx.cas.diff(l, &cx.r[j].clone());
+        dl_dr.push(cx.cas.subst(dr, xi_map));
+        let f = match red.reduced_rayleigh {
+            Some(rr) => {
+                let d = cx.cas.diff(rr, &cx.rdot[j].clone());
+                cx.cas.subst(d, xi_map)
+            }
+            None => cx.cas.zero(),
+        };
+        dr_drd.push(f);
+    }
+    let rds: Vec<ExprId> = cx.rdot.clone().iter().map(|s| cx.sym(s)).collect();
+    // Rows of the torque-driven coordinates: M r''_T = b.
+    let tidx: Vec<usize> = torque.iter().map(|t| t.0).collect();
+    let mut mrows = Vec::new();
+    let mut b = Vec::new();
+    for &(j, tau) in torque {
+        let mut known_terms = Vec::new();
+        for k in 0..m_dim {
+            let d = cx.cas.diff(pi[j], &cx.r[k].clone());
+            known_terms.push(cx.cas.mul2(d, rds[k]));
+        }
+        for (a, p) in momenta.iter().enumerate() {
+            let d = cx.cas.diff(pi[j], p);
+            known_terms.push(cx.cas.mul2(d, pdot[a]));
+        }
+        let mut row = Vec::new();
+        for k in 0..m_dim {
+            let c = cx.cas.diff(pi[j], &cx.rdot[k].clone());
+            let c = cx.simp(c)?;
+            if tidx.contains(&k) {
+                row.push(c);
+            } else if known.contains(&k) {
+                let acc = second
+                    .iter()
+                    .find(|s| s.0 == k)
+                    .and_then(|s| s.2)
+                    .expect("known");
+                known_terms.push(cx.cas.mul2(c, acc));
+            }
+        }
+        mrows.push(row);
+        let known_sum = cx.cas.add(&known_terms);
+        let rhs = cx.cas.add(&[tau, dl_dr[j]]);
+        let rhs = cx.cas.sub(rhs, dr_drd[j]);
+        b.push(cx.cas.sub(rhs, known_sum));
+    }
+    let mm = Matrix::from_rows(mrows);
+    let inv =
+        match mm.inverse(&mut cx.cas) {
+            Ok(i) => i,
+            Err(CasError::Singular) => return fail(
+                "the shape's inertia is singular: a torque-driven coordinate carries no inertia",
+                None,
+            ),
+            Err(e) => return Err(e.into()),
+        };
+    let acc = mat_vec(&mut cx.cas, &inv, &b);
+    Ok(tidx.into_iter().zip(acc).collect())
+}
+
+fn equations(
+    cx: &mut Ctx<'_>,
+    red: &mut Reduction,
+    inertia_inv: Option<Matrix>,
+    v_hess_inv: Option<Matrix>,
+    kinematic: Option<Matrix>,
+) -> Result<Equations, ReduceError> {
+    let model = cx.model;
+    let n = cx.group.dim();
+    let m_dim = cx.r.len();
+    let _ = v_hess_inv;
+    // Inputs and shape velocity expressions.
+    let mut state: Vec<Symbol> = model
+        .group_coords
+        .iter()
+        .map(|c| Symbol::new(c, 0))
+        .collect();
+    let mut inputs = Vec::new();
+    // What replaces r' (velocity drives) and what r'' is (acceleration).
+    let mut rdot_value: Vec<(ExprId, ExprId)> = Vec::new();
+    let mut shape_rhs: Vec<ExprId> = Vec::new();
+    // Shape velocities in the state, with their rates (torque-driven ones
+    // are filled in from the shape equation below).
+    let mut second: Vec<(usize, Symbol, Option<ExprId>)> = Vec::new();
+    let mut torque: Vec<(usize, ExprId)> = Vec::new();
+    for (i, d) in model.drives.iter().enumerate() {
+        let law = d.law;
+        let input = |name: String| Symbol::new(&fresh(model, name), 0);
+        let rd = cx.sym(&cx.rdot[i].clone());
+        match d.mode {
+            DriveMode::Velocity => {
+                let v = match law {
+                    Some(l) => l,
+                    None => {
+                        let u = input(format!("u_{}", d.coordinate));
+                        inputs.push(u.clone());
+                        cx.cas.symbol(u)
+                    }
+                };
+                rdot_value.push((rd, v));
+                shape_rhs.push(v);
+            }
+            DriveMode::Acceleration => {
+                let v = match law {
+                    Some(l) => l,
+                    None => {
+                        let u = input(format!("u_{}", d.coordinate));
+                        inputs.push(u.clone());
+                        cx.cas.symbol(u)
+                    }
+                };
+                shape_rhs.push(rd);
+                second.push((i, cx.rdot[i].clone(), Some(v)));
+            }
+            DriveMode::Torque => {
+                let v = match law {
+                    Some(l) => l,
+                    None => {
+                        let u = input(format!("tau_{}", d.coordinate));
+                        inputs.push(u.clone());
+                        cx.cas.symbol(u)
+                    }
+                };
+                shape_rhs.push(rd);
+                second.push((i, cx.rdot[i].clone(), None));
+                torque.push((i, v));
+            }
+        }
+    }
+    let xs: Vec<ExprId> = cx.xi.clone().iter().map(|s| cx.sym(s)).collect();
+    let rds: Vec<ExprId> = cx.rdot.clone().iter().map(|s| cx.sym(s)).collect();
+    // ξ and ṗ in terms of (p, r, ṙ).
+    let mut momenta: Vec<Symbol> = Vec::new();
+    let (xi_expr, pdot): (Vec<ExprId>, Vec<ExprId>) = if let Some(kin) = &kinematic {
+        let v = mat_vec(&mut cx.cas, kin, &rds);
+        (v.into_iter().map(|e| cx.cas.neg(e)).collect(), Vec::new())
+    } else if let (Some(a_nh), Some(inv_t)) = (
+        red.nonholonomic_connection.clone(),
+        red.momentum_inverse.clone(),
+    ) {
+        let s = inv_t.cols();
+        momenta = (1..=s)
+            .map(|a| Symbol::new(&fresh(model, format!("p_{a}")), 0))
+            .collect();
+        let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
+        let ar = mat_vec(&mut cx.cas, &a_nh, &rds);
+        let ip = mat_vec(&mut cx.cas, &inv_t, &ps);
+        let xi_e: Vec<ExprId> = ar
+            .iter()
+            .zip(&ip)
+            .map(|(&a, &b)| {
+                let na = cx.cas.neg(a);
+                cx.cas.add2(na, b)
+            })
+            .collect();
+        // ṗ_α = ⟨μ, [ξ, f_α] + (∂f_α/∂r) ṙ⟩ + ⟨F, f_α⟩ with μ = ∂l/∂ξ.
+        let mu = red
+            .body_momentum
+            .clone()
+            .expect("constraints with a Lagrangian");
+        let fmat = red.constraint_basis.clone().expect("a basis");
+        let mut pd = Vec::with_capacity(s);
+        for a in 0..s {
+            let f = column(&fmat, a);
+            let br = cx.group.bracket(&mut cx.cas, &xs, &f);
+            let mut terms = Vec::new();
+            for k in 0..n {
+                let mut dfk = Vec::new();
+                for (j, rj) in cx.r.clone().iter().enumerate() {
+                    let d = cx.cas.diff(f[k], rj);
+                    dfk.push(cx.cas.mul2(d, rds[j]));
+                }
+                let dsum = cx.cas.add(&dfk);
+                let w = cx.cas.add2(br[k], dsum);
+                terms.push(cx.cas.mul2(mu[k], w));
+                if let Some(force) = &red.body_force {
+                    terms.push(cx.cas.mul2(force[k], f[k]));
+                }
+            }
+            pd.push(cx.cas.add(&terms));
+        }
+        (xi_e, pd)
+    } else if let (Some(a), Some(inv)) = (red.mechanical_connection.clone(), inertia_inv.clone()) {
+        momenta = model
+            .group_coords
+            .iter()
+            .map(|c| Symbol::new(&fresh(model, format!("p_{c}")), 0))
+            .collect();
+        let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
+        let ar = mat_vec(&mut cx.cas, &a, &rds);
+        let ip = mat_vec(&mut cx.cas, &inv, &ps);
+        let xi_e: Vec<ExprId> = ar
+            .iter()
+            .zip(&ip)
+            .map(|(&a, &b)| {
+                let na = cx.cas.neg(a);
+                cx.cas.add2(na, b)
+            })
+            .collect();
+        let ad = cx.group.ad_star(&mut cx.cas, &xs, &ps);
+        let pd: Vec<ExprId> = match &red.body_force {
+            Some(f) => ad.iter().zip(f).map(|(&a, &b)| cx.cas.add2(a, b)).collect(),
+            None => ad,
+        };
+        (xi_e, pd)
+    } else if let Some(a_st) = red.stokes_connection.clone() {
+        let v = mat_vec(&mut cx.cas, &a_st, &rds);
+        (v.into_iter().map(|e| cx.cas.neg(e)).collect(), Vec::new())
+    } else {
+        return fail(
+            "the model's group motion is not determined: it has no Lagrangian and its viscosity tensor is singular",
+            Some("add a Lagrangian, or dissipation in every group direction"),
+        );
+    };
+    // Substitute ξ into ṗ.
+    let xi_map: Vec<(ExprId, ExprId)> = xs.iter().copied().zip(xi_expr.iter().copied()).collect();
+    let pdot_xi = pdot.clone();
+    let pdot: Vec<ExprId> = pdot.iter().map(|&e| cx.cas.subst(e, &xi_map)).collect();
+    red.xi_body = xi_expr.clone();
+    red.momentum_rhs = pdot.clone();
+    // Torque-driven shape accelerations, from the shape equation
+    // d/dt ∂l/∂r' − ∂l/∂r = τ − ∂R/∂r' with ∂l/∂r' = π(r, r', p).
+    if !torque.is_empty() {
+        let accel = torque_accelerations(cx, red, &momenta, &xi_map, &pdot, &second, &torque)?;
+        for (i, e) in accel {
+            if let Some(slot) = second.iter_mut().find(|s| s.0 == i) {
+                slot.2 = Some(e);
+            }
+        }
+    }
+    red.shape_accelerations = (0..m_dim)
+        .map(|i| second.iter().find(|s| s.0 == i).and_then(|s| s.2))
+        .collect();
+    // ġ = T(g) ξ.
+    let gdot = cx.group.reconstruct(&mut cx.cas, &xi_expr);
+    // Group velocities in laws (acceleration laws may use θ', …).
+    let mut gvel_map: Vec<(ExprId, ExprId)> = Vec::new();
+    for (c, &gd) in model.group_coords.iter().zip(&gdot) {
+        let v = cx.cas.symbol(Symbol::new(c, 1));
+        gvel_map.push((v, gd));
+    }
+    state.extend(momenta.iter().cloned());
+    state.extend(cx.r.iter().cloned());
+    for (_, s, _) in &second {
+        state.push(s.clone());
+    }
+    // The same rows with ξ kept as its symbols, for code that computes ξ
+    // once and the rates from it.
+    let gdot_xi = cx.group.reconstruct(&mut cx.cas, &xs);
+    let gvel_xi: Vec<(ExprId, ExprId)> = gvel_map
+        .iter()
+        .zip(&gdot_xi)
+        .map(|(&(v, _), &g)| (v, g))
+        .collect();
+    let rates: Vec<ExprId> = second
+        .iter()
+        .map(|(_, _, v)| v.expect("every shape rate is known"))
+        .collect();
+    let mut staged: Vec<ExprId> = gdot_xi;
+    staged.extend(pdot_xi);
+    staged.extend(shape_rhs.iter().copied());
+    staged.extend(rates.iter().copied());
+    for e in staged.iter_mut() {
+        let s = cx.cas.subst(*e, &rdot_value);
+        let s = cx.cas.subst(s, &gvel_xi);
+        *e = cx.cas.subst(s, &rdot_value);
+    }
+    let mut rhs: Vec<ExprId> = gdot;
+    rhs.extend(pdot);
+    rhs.extend(shape_rhs);
+    rhs.extend(rates);
+    let mut xi_out = xi_expr;
+    let mut out = Vec::with_capacity(rhs.len());
+    for e in rhs {
+        let e = cx.cas.subst(e, &rdot_value);
+        let e = cx.cas.subst(e, &gvel_map);
+        // A law may mention a velocity-driven shape velocity.
+        let e = cx.cas.subst(e, &rdot_value);
+        out.push(cx.simp(e)?);
+    }
+    for e in xi_out.iter_mut() {
+        let s = cx.cas.subst(*e, &rdot_value);
+        *e = cx.simp(s)?;
+    }
+    red.momenta = momenta;
+    Ok(Equations {
+        state,
+        inputs,
+        rhs: out,
+        xi: xi_out,
+        staged,
+    })
+}

@@ -1,0 +1,1549 @@
+//! The semantic checks: names, the group, parameters, bindings, and what
+//! each statement may depend on. Every problem found is reported; a statement
+//! with an error does not stop the others from being checked.
+
+use std::collections::BTreeMap;
+
+use super::load::Chain;
+use super::{Body, Constraint, Drive, DriveMode, GroupKind, Model, NamedVector, Output, Param};
+use crate::cas::{Cas, CasError, ExprId, Symbol};
+use crate::diag::{did_you_mean, Diagnostic, Diagnostics, Span};
+use crate::syntax::ast::{BindingKind, Expr, ModelFile, Name, StmtKind};
+use crate::syntax::is_keyword;
+use crate::syntax::lower::{check_primes, is_function, lower, Scope, Value};
+
+/// Deepest chain of bindings defined through one another.
+pub const MAX_BINDING_DEPTH: usize = 100;
+/// Deepest expression a binding may expand to.
+pub const MAX_EXPR_DEPTH: u32 = 2000;
+
+/// Checks a parsed chain and builds the model.
+pub fn check(chain: Chain) -> Result<Model, Diagnostics> {
+    let Chain {
+        sources,
+        files,
+        paths,
+    } = chain;
+    let mut c = Checker::new(&files);
+    c.collect();
+    let model = c.finish();
+    match model {
+        Some(mut m) if c.errors.is_empty() => {
+            m.file = sources
+                .get(files.last().expect("a model").file)
+                .name
+                .clone();
+            m.paths = paths.into_iter().rev().flatten().collect();
+            Ok(m)
+        }
+        _ => {
+            let mut items: Vec<Diagnostic> = c
+                .errors
+                .into_iter()
+                .filter(|d| !d.message.is_empty())
+                .collect();
+            // The model's own file comes first (it was read first), then its
+            // ancestors; within a file, in source order.
+            items.sort_by_key(|d| d.span);
+            items.dedup();
+            Err(Diagnostics { sources, items })
+        }
+    }
+}
+
+/// What a name is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    GroupCoord,
+    ShapeCoord,
+    Param,
+    Binding(BindingKind),
+}
+
+impl Kind {
+    fn describe(self) -> &'static str {
+        match self {
+            Kind::GroupCoord => "a group coordinate",
+            Kind::ShapeCoord => "a shape coordinate",
+            Kind::Param => "a parameter",
+            Kind::Binding(BindingKind::Let) => "a `let` binding",
+            Kind::Binding(BindingKind::Point) => "a point",
+            Kind::Binding(BindingKind::Vector) => "a vector",
+            Kind::Binding(BindingKind::Form) => "a one-form",
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Decl {
+    kind: Kind,
+    span: Span,
+    level: usize,
+}
+
+/// Where an expression is used decides what it may depend on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ctx {
+    /// A parameter's default: constants and earlier parameters.
+    Default,
+    /// Lagrangian, Rayleigh function, constraint: coordinates, velocities,
+    /// parameters; no time.
+    Energy,
+    /// A body's position and angle, a one-form's coefficients, a damping
+    /// coefficient: coordinates and parameters.
+    Position,
+    /// A body's mass and inertia: parameters only.
+    Constant,
+    /// A velocity law: time, coordinates, parameters.
+    VelocityLaw,
+    /// An acceleration or torque law, an output: time, coordinates,
+    /// velocities, parameters.
+    Law,
+}
+
+struct BindingDef<'f> {
+    kind: BindingKind,
+    name: &'f Name,
+    value: &'f Expr,
+}
+
+enum Memo {
+    InProgress,
+    Done(Value),
+    Failed,
+}
+
+struct Checker<'f> {
+    files: &'f [ModelFile],
+    cas: Cas,
+    errors: Vec<Diagnostic>,
+    names: BTreeMap<String, Decl>,
+    group: Option<(&'f Name, Vec<&'f Name>, usize)>,
+    group_coords: Vec<String>,
+    shape_coords: Vec<String>,
+    params: Vec<(&'f Name, Option<&'f Expr>, Option<String>)>,
+    param_values: BTreeMap<String, f64>,
+    bindings: BTreeMap<String, BindingDef<'f>>,
+    binding_order: Vec<String>,
+    memo: BTreeMap<String, Memo>,
+    stack: Vec<String>,
+    uses: Vec<(Symbol, Span)>,
+    /// Problems reported while lowering (the lowering went on past them).
+    recovered: usize,
+    /// Depths of expressions seen (see [`Checker::depth`]).
+    depths: rustc_hash::FxHashMap<ExprId, u32>,
+    /// Unknown names already reported.
+    unknown: std::collections::BTreeSet<String>,
+    lagrangian: Vec<(&'f Expr, Span)>,
+    rayleigh: Vec<(&'f Expr, Span)>,
+    damping: Vec<(&'f Expr, &'f Expr, Span)>,
+    constraints: Vec<(&'f Expr, Option<&'f Expr>, Span)>,
+    drives: BTreeMap<String, (&'f Name, DriveMode, Span, Option<&'f Expr>, usize)>,
+    outputs: Vec<(&'f Name, &'f Expr, Option<String>, usize)>,
+    bodies: Vec<(&'f Name, &'f [(Name, Expr)])>,
+}
+
+impl<'f> Checker<'f> {
+    fn new(files: &'f [ModelFile]) -> Checker<'f> {
+        Checker {
+            files,
+            cas: Cas::new(),
+            errors: Vec::new(),
+            names: BTreeMap::new(),
+            group: None,
+            group_coords: Vec::new(),
+            shape_coords: Vec::new(),
+            params: Vec::new(),
+            param_values: BTreeMap::new(),
+            bindings: BTreeMap::new(),
+            binding_order: Vec::new(),
+            memo: BTreeMap::new(),
+            stack: Vec::new(),
+            uses: Vec::new(),
+            recovered: 0,
+            unknown: Default::default(),
+            depths: Default::default(),
+            lagrangian: Vec::new(),
+            rayleigh: Vec::new(),
+            damping: Vec::new(),
+            constraints: Vec::new(),
+            drives: BTreeMap::new(),
+            outputs: Vec::new(),
+            bodies: Vec::new(),
+        }
+    }
+
+    fn err(&mut self, d: Diagnostic) {
+        self.errors.push(d);
+    }
+
+    fn model_name(&self) -> &'f Name {
+        &self.files.last().expect("a chain has a model").name
+    }
+
+    // ----- collection -------------------------------------------------
+
+    fn declare(&mut self, name: &'f Name, kind: Kind, level: usize) -> bool {
+        let n = name.text.as_str();
+        if is_keyword(n) {
+            self.err(
+                Diagnostic::error(
+                    name.span,
+                    format!("`{n}` is a keyword and cannot be a name"),
+                )
+                .hint(format!("choose another name, e.g. `{n}_`")),
+            );
+            return false;
+        }
+        if n == "t" || n == "pi" || is_function(n) {
+            let what = match n {
+                "t" => "time".to_string(),
+                "pi" => "the constant π".to_string(),
+                _ => format!("the function `{n}`"),
+            };
+            self.err(
+                Diagnostic::error(name.span, format!("`{n}` is reserved: it is {what}"))
+                    .hint("choose another name"),
+            );
+            return false;
+        }
+        if let Some(prev) = self.names.get(n) {
+            let prev = prev.clone();
+            if prev.kind == kind && kind == Kind::Param && prev.level < level {
+                return true; // an extension overrides a parameter's default
+            }
+            let msg = if prev.kind == kind {
+                format!(
+                    "{} `{n}` is declared twice",
+                    without_article(kind.describe())
+                )
+            } else {
+                format!("`{n}` is already {}", prev.kind.describe())
+            };
+            let mut d = Diagnostic::error(name.span, msg)
+                .label("declared again here")
+                .note(prev.span, "first declared here");
+            if prev.level < level {
+                d = d.hint("the first declaration is in a model this one extends");
+            }
+            self.err(d);
+            return false;
+        }
+        self.names.insert(
+            n.to_string(),
+            Decl {
+                kind,
+                span: name.span,
+                level,
+            },
+        );
+        true
+    }
+
+    /// Names of outputs and bodies: not keywords, not reserved; outputs
+    /// become columns beside the coordinates and parameters, so they must
+    /// not share their names.
+    fn check_label(&mut self, name: &Name, what: &str) -> bool {
+        let n = name.text.as_str();
+        if is_keyword(n) || n == "t" || n == "pi" || is_function(n) {
+            self.err(
+                Diagnostic::error(
+                    name.span,
+                    format!("`{n}` is reserved and cannot name {what}"),
+                )
+                .hint("choose another name"),
+            );
+            return false;
+        }
+        true
+    }
+
+    fn collect(&mut self) {
+        for (level, file) in self.files.iter().enumerate() {
+            for stmt in &file.statements {
+                match &stmt.kind {
+                    StmtKind::Group { group, coords } => {
+                        if let Some((prev, _, _)) = self.group {
+                            self.err(
+                                Diagnostic::error(stmt.span, "the group is declared twice")
+                                    .note(prev.span, "first declared here")
+                                    .hint(
+                                        "a model has one symmetry group; an extension inherits it",
+                                    ),
+                            );
+                            continue;
+                        }
+                        self.group = Some((group, coords.iter().collect(), level));
+                        for c in coords {
+                            if self.declare(c, Kind::GroupCoord, level) {
+                                self.group_coords.push(c.text.clone());
+                            }
+                        }
+                    }
+                    StmtKind::Shape(coords) => {
+                        for c in coords {
+                            if self.declare(c, Kind::ShapeCoord, level) {
+                                self.shape_coords.push(c.text.clone());
+                            }
+                        }
+                    }
+                    StmtKind::Param(decls) => {
+                        for d in decls {
+                            if !self.declare(&d.name, Kind::Param, level) {
+                                continue;
+                            }
+                            if let Some(p) =
+                                self.params.iter_mut().find(|p| p.0.text == d.name.text)
+                            {
+                                // An override keeps the parameter's place.
+                                p.1 = d.default.as_ref().or(p.1);
+                                p.2 = d.description.clone().or(p.2.take());
+                                p.0 = &d.name;
+                            } else {
+                                self.params.push((
+                                    &d.name,
+                                    d.default.as_ref(),
+                                    d.description.clone(),
+                                ));
+                            }
+                        }
+                    }
+                    StmtKind::Binding { kind, name, value } => {
+                        if self.declare(name, Kind::Binding(*kind), level) {
+                            self.binding_order.push(name.text.clone());
+                            self.bindings.insert(
+                                name.text.clone(),
+                                BindingDef {
+                                    kind: *kind,
+                                    name,
+                                    value,
+                                },
+                            );
+                        }
+                    }
+                    StmtKind::Body { name, fields } => {
+                        if !self.check_label(name, "a body") {
+                            continue;
+                        }
+                        if let Some((prev, _)) = self.bodies.iter().find(|b| b.0.text == name.text)
+                        {
+                            let d = Diagnostic::error(
+                                name.span,
+                                format!("body `{}` is declared twice", name.text),
+                            )
+                            .note(prev.span, "first declared here");
+                            self.err(d);
+                            continue;
+                        }
+                        self.bodies.push((name, fields));
+                    }
+                    StmtKind::Lagrangian { add, value } => {
+                        if !add && !self.lagrangian.is_empty() {
+                            let prev = self.lagrangian[0].1;
+                            self.err(
+                                Diagnostic::error(stmt.span, "the Lagrangian is defined twice")
+                                    .note(prev, "first defined here")
+                                    .hint("write `lagrangian += ...` to add terms"),
+                            );
+                            continue;
+                        }
+                        self.lagrangian.push((value, stmt.span));
+                    }
+                    StmtKind::Rayleigh { add, value } => {
+                        if !add && !self.rayleigh.is_empty() {
+                            let prev = self.rayleigh[0].1;
+                            self.err(
+                                Diagnostic::error(
+                                    stmt.span,
+                                    "the Rayleigh function is defined twice",
+                                )
+                                .note(prev, "first defined here")
+                                .hint("write `rayleigh += ...` to add terms"),
+                            );
+                            continue;
+                        }
+                        self.rayleigh.push((value, stmt.span));
+                    }
+                    StmtKind::Damping { coefficient, form } => {
+                        self.damping.push((coefficient, form, stmt.span));
+                    }
+                    StmtKind::Constraint { lhs, rhs } => {
+                        self.constraints.push((lhs, rhs.as_ref(), stmt.span));
+                    }
+                    StmtKind::Drive {
+                        coord,
+                        mode,
+                        mode_span,
+                        law,
+                    } => {
+                        if let Some(prev) = self.drives.get(&coord.text) {
+                            if prev.4 == level {
+                                let d = Diagnostic::error(
+                                    coord.span,
+                                    format!("`{}` is driven twice", coord.text),
+                                )
+                                .note(prev.0.span, "first drive here");
+                                self.err(d);
+                                continue;
+                            }
+                        }
+                        self.drives.insert(
+                            coord.text.clone(),
+                            (coord, *mode, *mode_span, law.as_ref(), level),
+                        );
+                    }
+                    StmtKind::Output {
+                        name,
+                        value,
+                        description,
+                    } => {
+                        if !self.check_label(name, "an output") {
+                            continue;
+                        }
+                        if let Some(i) = self.outputs.iter().position(|o| o.0.text == name.text) {
+                            if self.outputs[i].3 == level {
+                                let d = Diagnostic::error(
+                                    name.span,
+                                    format!("output `{}` is declared twice", name.text),
+                                )
+                                .note(self.outputs[i].0.span, "first declared here");
+                                self.err(d);
+                            } else {
+                                self.outputs[i] = (name, value, description.clone(), level);
+                            }
+                            continue;
+                        }
+                        self.outputs.push((name, value, description.clone(), level));
+                    }
+                }
+            }
+        }
+    }
+
+    // ----- checking and lowering ---------------------------------------
+
+    fn finish(&mut self) -> Option<Model> {
+        let group = self.check_group();
+        self.check_differential_names();
+        let params = self.check_params();
+        // Every binding is checked, used or not.
+        for name in self.binding_order.clone() {
+            let def = &self.bindings[&name];
+            let span = def.name.span;
+            let _ = self.binding_value(&name, span);
+            self.recovered = 0;
+        }
+        let lagrangian = self.energy_sum(true);
+        let bodies = self.check_bodies();
+        let rayleigh = self.energy_sum(false);
+        let damping = self.check_damping();
+        let constraints = self.check_constraints();
+        let drives = self.check_drives();
+        let outputs = self.check_outputs();
+        let vectors = self.named_vectors();
+
+        let lagrangian = self.assemble(
+            lagrangian
+                .into_iter()
+                .chain(bodies.iter().map(|b| b.kinetic_energy))
+                .collect(),
+            self.lagrangian
+                .first()
+                .map(|l| l.1)
+                .or(self.bodies.first().map(|b| b.0.span)),
+        );
+        let rayleigh = self.assemble(
+            rayleigh.into_iter().chain(damping).collect(),
+            self.rayleigh
+                .first()
+                .map(|r| r.1)
+                .or(self.damping.first().map(|d| d.2)),
+        );
+        if lagrangian.is_none()
+            && rayleigh.is_none()
+            && self.lagrangian.is_empty()
+            && self.bodies.is_empty()
+            && self.rayleigh.is_empty()
+            && self.damping.is_empty()
+        {
+            let name = self.model_name();
+            self.err(
+                Diagnostic::error(name.span, format!("model `{}` has no dynamics", name.text))
+                    .hint("give a `lagrangian`, a `body`, or a `rayleigh` function (or `damping`)"),
+            );
+        }
+        let group = group?;
+        let names: Vec<String> = self
+            .files
+            .iter()
+            .rev()
+            .skip(1)
+            .map(|f| f.name.text.clone())
+            .collect();
+        Some(Model {
+            cas: std::mem::take(&mut self.cas),
+            name: self.model_name().text.clone(),
+            file: String::new(),
+            paths: Vec::new(),
+            ancestors: names,
+            group,
+            group_coords: self.group_coords.clone(),
+            shape_coords: self.shape_coords.clone(),
+            params,
+            lagrangian,
+            rayleigh,
+            constraints,
+            drives,
+            outputs,
+            vectors,
+            bodies,
+        })
+    }
+
+    fn check_group(&mut self) -> Option<GroupKind> {
+        let Some((name, coords, _)) = self.group.clone() else {
+            let n = self.model_name();
+            self.err(
+                Diagnostic::error(n.span, format!("model `{}` declares no group", n.text)).hint(
+                    "declare the symmetry group and its coordinates, e.g. `group SE2(x, y, theta)`",
+                ),
+            );
+            return None;
+        };
+        let Some(kind) = GroupKind::from_name(&name.text) else {
+            self.err(
+                Diagnostic::error(name.span, format!("unknown group `{}`", name.text)).hint(
+                    "the groups are SE2 (x, y, theta), SO2 (theta) and R1 ... R9 (translations)",
+                ),
+            );
+            return None;
+        };
+        if coords.len() != kind.dim() {
+            let span = coords[0].span.to(coords[coords.len() - 1].span);
+            self.err(
+                Diagnostic::error(
+                    span,
+                    format!(
+                        "{} has {} coordinate{}, found {}",
+                        kind.name(),
+                        kind.dim(),
+                        if kind.dim() == 1 { "" } else { "s" },
+                        coords.len()
+                    ),
+                )
+                .hint(format!("write e.g. `group {}`", kind.convention())),
+            );
+            return None;
+        }
+        Some(kind)
+    }
+
+    /// Group coordinates, then shape coordinates.
+    fn all_coords(&self) -> Vec<String> {
+        self.group_coords
+            .iter()
+            .chain(&self.shape_coords)
+            .cloned()
+            .collect()
+    }
+
+    /// `dx` is the differential of coordinate `x` unless declared otherwise;
+    /// declaring it is refused, since it would hide the differential.
+    fn check_differential_names(&mut self) {
+        let coords = self.all_coords();
+        for c in coords {
+            let d = format!("d{c}");
+            if let Some(decl) = self.names.get(&d) {
+                let span = decl.span;
+                self.err(
+                    Diagnostic::error(span, format!("`{d}` would hide the differential of `{c}`"))
+                        .hint(format!("in one-forms `{d}` means the differential of coordinate `{c}`; choose another name")),
+                );
+            }
+        }
+    }
+
+    /// The parameters in an order where each default comes after the
+    /// parameters it uses (declaration order otherwise); cycles are errors.
+    fn param_order(&mut self) -> Vec<usize> {
+        let params = self.params.clone();
+        let index = |n: &str| params.iter().position(|p| p.0.text == n);
+        let deps: Vec<Vec<usize>> = params
+            .iter()
+            .map(|(_, d, _)| {
+                let mut names = Vec::new();
+                if let Some(e) = d {
+                    idents(e, &mut names);
+                }
+                names.iter().filter_map(|n| index(n)).collect()
+            })
+            .collect();
+        // 0 = unvisited, 1 = in progress, 2 = done.
+        let mut state = vec![0u8; params.len()];
+        let mut order = Vec::new();
+        for start in 0..params.len() {
+            if state[start] != 0 {
+                continue;
+            }
+            let mut stack = vec![(start, 0usize)];
+            state[start] = 1;
+            while let Some(&mut (v, ref mut k)) = stack.last_mut() {
+                if let Some(&w) = deps[v].get(*k) {
+                    *k += 1;
+                    match state[w] {
+                        0 => {
+                            state[w] = 1;
+                            stack.push((w, 0));
+                        }
+                        1 => {
+                            let d = Diagnostic::error(
+                                params[v].0.span,
+                                format!(
+                                    "the default of `{}` depends on itself through `{}`",
+                                    params[v].0.text, params[w].0.text
+                                ),
+                            )
+                            .hint("give one of them a number");
+                            self.err(d);
+                            state[w] = 3;
+                        }
+                        _ => {}
+                    }
+                } else {
+                    state[v] = state[v].max(2);
+                    order.push(v);
+                    stack.pop();
+                }
+            }
+        }
+        order
+    }
+
+    fn check_params(&mut self) -> Vec<Param> {
+        let mut out = Vec::new();
+        let order = self.param_order();
+        let mut evaluated: Vec<Option<Param>> = vec![None; self.params.len()];
+        for i in order {
+            let (name, default, description) = self.params[i].clone();
+            let Some(expr) = default else {
+                self.err(
+                    Diagnostic::error(name.span, format!("parameter `{}` has no value", name.text))
+                        .label("needs a default")
+                        .hint(format!(
+                            "give it a default value: `param {} = 1.0`",
+                            name.text
+                        )),
+                );
+                continue;
+            };
+            let Some(e) = self.scalar(expr, Ctx::Default, "a parameter's default") else {
+                continue;
+            };
+            let values = &self.param_values;
+            let v = self
+                .cas
+                .eval(e, &|s: &Symbol| values.get(&*s.name).copied());
+            match v {
+                Ok(v) if v.is_finite() => {
+                    self.param_values.insert(name.text.clone(), v);
+                    evaluated[i] = Some(Param {
+                        name: name.text.clone(),
+                        default: v,
+                        description,
+                    });
+                }
+                _ => self.err(Diagnostic::error(
+                    expr.span,
+                    format!("the default of `{}` is not a finite number", name.text),
+                )),
+            }
+        }
+        out.extend(evaluated.into_iter().flatten());
+        out
+    }
+
+    /// Lowers an expression in a context, checking what it depends on.
+    fn value(&mut self, e: &Expr, ctx: Ctx) -> Option<Value> {
+        self.uses.clear();
+        let before = self.recovered;
+        let r = {
+            let mut cas = std::mem::take(&mut self.cas);
+            let r = lower(&mut cas, self, e);
+            self.cas = cas;
+            r
+        };
+        let uses = std::mem::take(&mut self.uses);
+        if self.recovered > before {
+            // Problems were reported; what follows from them is noise.
+            return None;
+        }
+        match r {
+            Ok(v) => {
+                let mut ok = true;
+                // Only what the value really depends on counts (`p''.x`
+                // does not use `y''`; `x' - x'` uses nothing).
+                let mut present: Vec<Symbol> = Vec::new();
+                for &e in v.parts() {
+                    present.extend(self.cas.free_symbols(e));
+                }
+                let mut seen: Vec<&Symbol> = Vec::new();
+                for (s, span) in &uses {
+                    if seen.contains(&s) || !present.contains(s) {
+                        continue;
+                    }
+                    seen.push(s);
+                    if let Some(d) = self.forbidden(s, *span, ctx) {
+                        self.err(d);
+                        ok = false;
+                    }
+                }
+                ok.then_some(v)
+            }
+            Err(d) => {
+                self.err(d);
+                None
+            }
+        }
+    }
+
+    fn scalar(&mut self, e: &Expr, ctx: Ctx, what: &str) -> Option<ExprId> {
+        match self.value(e, ctx)? {
+            Value::Scalar(x) => Some(x),
+            v => {
+                let mut d = Diagnostic::error(
+                    e.span,
+                    format!("{what} must be a scalar, found {}", v.describe()),
+                );
+                if matches!(v, Value::Tuple(_)) {
+                    d = d.hint(
+                        "write `|v|^2` for the squared length, `dot(u, v)` for a scalar product",
+                    );
+                }
+                self.err(d);
+                None
+            }
+        }
+    }
+
+    fn forbidden(&self, s: &Symbol, span: Span, ctx: Ctx) -> Option<Diagnostic> {
+        let name = &*s.name;
+        let is_time = name == "t" && s.primes == 0;
+        let kind = self.names.get(name).map(|d| d.kind);
+        let is_coord = matches!(kind, Some(Kind::GroupCoord | Kind::ShapeCoord));
+        let where_ = match ctx {
+            Ctx::Default => "a parameter's default",
+            Ctx::Energy => "the Lagrangian, the Rayleigh function and constraints",
+            Ctx::Position => "this expression",
+            Ctx::Constant => "a body's mass and inertia",
+            Ctx::VelocityLaw => "a velocity law",
+            Ctx::Law => "this expression",
+        };
+        let shown = s.to_string();
+        match ctx {
+            Ctx::Default => {
+                if kind == Some(Kind::Param) && self.param_values.contains_key(name) {
+                    return None;
+                }
+                if kind == Some(Kind::Param) {
+                    // That parameter's own problem is reported where it is.
+                    return Some(Diagnostic::global(""));
+                }
+                Some(Diagnostic::error(
+                    span,
+                    format!(
+                        "a parameter's default must be a constant, but it depends on `{shown}`"
+                    ),
+                ))
+            }
+            Ctx::Constant => (kind != Some(Kind::Param)).then(|| {
+                Diagnostic::error(
+                    span,
+                    format!("{where_} must be constant, but depend on `{shown}`"),
+                )
+                .hint("use parameters and numbers only")
+            }),
+            _ => {
+                if is_time {
+                    return match ctx {
+                        Ctx::VelocityLaw | Ctx::Law => None,
+                        _ => Some(
+                            Diagnostic::error(span, format!("{where_} cannot depend on time `t`"))
+                                .hint("time may appear in drive laws and outputs"),
+                        ),
+                    };
+                }
+                if !is_coord {
+                    return None;
+                }
+                let max = match ctx {
+                    Ctx::Energy | Ctx::Law => 1,
+                    _ => 0,
+                };
+                if s.primes as usize <= max {
+                    return None;
+                }
+                let d = match (ctx, s.primes) {
+                    (Ctx::VelocityLaw, 1) => Diagnostic::error(
+                        span,
+                        format!("a velocity law cannot depend on the velocity `{shown}`"),
+                    )
+                    .hint("the velocities follow from the law itself; use an `acceleration` drive for feedback on velocities"),
+                    (Ctx::Position, _) => Diagnostic::error(
+                        span,
+                        format!("this may depend on positions only, not on `{shown}`"),
+                    ),
+                    _ => Diagnostic::error(
+                        span,
+                        format!("{where_} cannot depend on the acceleration `{shown}`"),
+                    )
+                    .hint("only coordinates and their first derivatives are state"),
+                };
+                Some(d)
+            }
+        }
+    }
+
+    /// The value of a binding, evaluated once; `None` (with the problem
+    /// reported) when it has an error.
+    fn binding_value(&mut self, name: &str, span: Span) -> Option<Value> {
+        match self.memo.get(name) {
+            Some(Memo::Done(v)) => return Some(v.clone()),
+            Some(Memo::Failed) => return None,
+            Some(Memo::InProgress) => {
+                let start = self.stack.iter().position(|s| s == name).unwrap_or(0);
+                let mut chain: Vec<String> = self.stack[start..].to_vec();
+                chain.push(name.to_string());
+                self.err(
+                    Diagnostic::error(span, format!("`{name}` is defined in terms of itself"))
+                        .hint(format!("the definitions go round: {}", chain.join(" -> "))),
+                );
+                return None;
+            }
+            None => {}
+        }
+        if self.stack.len() >= MAX_BINDING_DEPTH {
+            self.err(Diagnostic::error(
+                span,
+                format!("bindings nested more than {MAX_BINDING_DEPTH} deep"),
+            ));
+            return None;
+        }
+        let def = &self.bindings[name];
+        let (kind, value) = (def.kind, def.value);
+        self.memo.insert(name.to_string(), Memo::InProgress);
+        self.stack.push(name.to_string());
+        let saved = std::mem::take(&mut self.uses);
+        let before = self.recovered;
+        let r = {
+            let mut cas = std::mem::take(&mut self.cas);
+            let r = lower(&mut cas, self, value);
+            self.cas = cas;
+            r
+        };
+        self.uses = saved;
+        self.stack.pop();
+        let recovered = self.recovered > before;
+        let r = r.and_then(|v| {
+            let ok = match kind {
+                BindingKind::Let => true,
+                BindingKind::Point | BindingKind::Vector => {
+                    matches!(&v, Value::Tuple(c) if c.len() == 2)
+                }
+                BindingKind::Form => matches!(v, Value::Form(_)),
+            };
+            if ok {
+                Ok(v)
+            } else {
+                let want = match kind {
+                    BindingKind::Form => "a one-form such as `sin(theta)*dx - cos(theta)*dy`",
+                    _ => "a planar vector `(x, y)`",
+                };
+                Err(Diagnostic::error(
+                    value.span,
+                    format!(
+                        "{} `{name}` must be {want}, found {}",
+                        kind.name(),
+                        v.describe()
+                    ),
+                ))
+            }
+        });
+        let r = r.and_then(|v| {
+            if let Value::Form(w) = &v {
+                for &c in w {
+                    let names = &self.names;
+                    let bad = self.cas.free_symbols(c).into_iter().find(|s| {
+                        (&*s.name == "t" && s.primes == 0)
+                            || (s.primes > 0
+                                && matches!(
+                                    names.get(&*s.name).map(|d| d.kind),
+                                    Some(Kind::GroupCoord | Kind::ShapeCoord)
+                                ))
+                    });
+                    if let Some(s) = bad {
+                        return Err(Diagnostic::error(
+                            value.span,
+                            format!("the coefficients of one-form `{name}` may depend on positions only, not on `{s}`"),
+                        )
+                        .hint("a one-form is Σ ω_i(q) dq_i"));
+                    }
+                }
+            }
+            let depth = v.parts().iter().map(|&e| self.depth(e)).max().unwrap_or(0);
+            if depth > MAX_EXPR_DEPTH {
+                return Err(Diagnostic::error(
+                    value.span,
+                    format!("`{name}` expands to an expression nested {depth} levels deep; the limit is {MAX_EXPR_DEPTH}"),
+                ));
+            }
+            Ok(v)
+        });
+        match r {
+            Ok(v) if !recovered => {
+                self.memo.insert(name.to_string(), Memo::Done(v.clone()));
+                Some(v)
+            }
+            r => {
+                self.memo.insert(name.to_string(), Memo::Failed);
+                // After a reported error, further errors are likely its echo.
+                if let (Err(d), false) = (r, recovered) {
+                    self.err(d);
+                }
+                None
+            }
+        }
+    }
+
+    /// Depth of an expression DAG (memoised).
+    fn depth(&mut self, e: ExprId) -> u32 {
+        if let Some(&d) = self.depths.get(&e) {
+            return d;
+        }
+        // Children come before parents in the arena, so an explicit stack
+        // visits each node once without recursion.
+        let mut stack = vec![e];
+        while let Some(&top) = stack.last() {
+            if self.depths.contains_key(&top) {
+                stack.pop();
+                continue;
+            }
+            let kids = self.cas.children(top);
+            let pending: Vec<ExprId> = kids
+                .iter()
+                .copied()
+                .filter(|k| !self.depths.contains_key(k))
+                .collect();
+            if pending.is_empty() {
+                let d = 1 + kids.iter().map(|k| self.depths[k]).max().unwrap_or(0);
+                self.depths.insert(top, d);
+                stack.pop();
+            } else {
+                stack.extend(pending);
+            }
+        }
+        self.depths[&e]
+    }
+
+    fn time_derivative(&mut self, e: ExprId) -> ExprId {
+        let names = &self.names;
+        let is_coord = |s: &Symbol| {
+            matches!(
+                names.get(&*s.name).map(|d| d.kind),
+                Some(Kind::GroupCoord | Kind::ShapeCoord)
+            )
+        };
+        self.cas.time_derivative(e, &is_coord)
+    }
+
+    fn energy_sum(&mut self, lagrangian: bool) -> Vec<ExprId> {
+        let items = if lagrangian {
+            self.lagrangian.clone()
+        } else {
+            self.rayleigh.clone()
+        };
+        let what = if lagrangian {
+            "the Lagrangian"
+        } else {
+            "the Rayleigh function"
+        };
+        let mut out = Vec::new();
+        for (e, _) in items {
+            let Some(x) = self.scalar(e, Ctx::Energy, what) else {
+                continue;
+            };
+            // Each statement on its own, so a problem points at its line.
+            match self.cas.simplify(x) {
+                Ok(x) => out.push(x),
+                Err(err) => self.err(cas_error(e.span, err)),
+            }
+        }
+        out
+    }
+
+    fn assemble(&mut self, terms: Vec<ExprId>, span: Option<Span>) -> Option<ExprId> {
+        let span = span?;
+        let sum = self.cas.add(&terms);
+        match self.cas.simplify(sum) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                self.err(cas_error(span, e));
+                None
+            }
+        }
+    }
+
+    fn check_bodies(&mut self) -> Vec<Body> {
+        const FIELDS: [&str; 5] = ["at", "angle", "mass", "inertia", "added_mass"];
+        let mut out = Vec::new();
+        for (name, fields) in self.bodies.clone() {
+            let mut at = None;
+            let mut angle = None;
+            let mut mass = None;
+            let mut inertia = None;
+            let mut added = None;
+            let mut ok = true;
+            let mut seen: Vec<&Name> = Vec::new();
+            for (k, v) in fields {
+                if let Some(prev) = seen.iter().find(|p| p.text == k.text) {
+                    self.err(
+                        Diagnostic::error(k.span, format!("field `{}` is given twice", k.text))
+                            .note(prev.span, "first given here"),
+                    );
+                    ok = false;
+                    continue;
+                }
+                seen.push(k);
+                match k.text.as_str() {
+                    "at" => match self.value(v, Ctx::Position) {
+                        Some(Value::Tuple(c)) if c.len() == 2 => at = Some([c[0], c[1]]),
+                        Some(other) => {
+                            self.err(Diagnostic::error(
+                                v.span,
+                                format!("`at` must be a point, found {}", other.describe()),
+                            ));
+                            ok = false;
+                        }
+                        None => ok = false,
+                    },
+                    "angle" => {
+                        angle = self.scalar(v, Ctx::Position, "a body's angle");
+                        ok &= angle.is_some();
+                    }
+                    "mass" => {
+                        mass = self.scalar(v, Ctx::Constant, "a body's mass");
+                        ok &= mass.is_some();
+                    }
+                    "inertia" => {
+                        inertia = self.scalar(v, Ctx::Constant, "a body's inertia");
+                        ok &= inertia.is_some();
+                    }
+                    "added_mass" => match self.value(v, Ctx::Constant) {
+                        Some(Value::Tuple(c)) if c.len() == 3 => added = Some([c[0], c[1], c[2]]),
+                        Some(other) => {
+                            self.err(
+                                Diagnostic::error(
+                                    v.span,
+                                    format!(
+                                        "`added_mass` is (longitudinal, lateral, rotational), found {}",
+                                        other.describe()
+                                    ),
+                                )
+                                .hint("write `added_mass = (m_long, m_lat, J_rot)`"),
+                            );
+                            ok = false;
+                        }
+                        None => ok = false,
+                    },
+                    other => {
+                        let mut d =
+                            Diagnostic::error(k.span, format!("bodies have no field `{other}`"));
+                        d = match did_you_mean(other, FIELDS) {
+                            Some(s) => d.hint(format!("did you mean `{s}`?")),
+                            None => d.hint(format!("the fields are {}", FIELDS.join(", "))),
+                        };
+                        self.err(d);
+                        ok = false;
+                    }
+                }
+            }
+            let Some(at) = at else {
+                if ok {
+                    self.err(
+                        Diagnostic::error(
+                            name.span,
+                            format!("body `{}` has no position", name.text),
+                        )
+                        .hint("give the point it sits at: `at = p`"),
+                    );
+                }
+                continue;
+            };
+            if !ok {
+                continue;
+            }
+            let zero = self.cas.zero();
+            let angle = angle.unwrap_or(zero);
+            let mass = mass.unwrap_or(zero);
+            let inertia = inertia.unwrap_or(zero);
+            let added_mass = added.unwrap_or([zero; 3]);
+            let kinetic_energy = self.body_energy(at, angle, mass, inertia, added_mass);
+            out.push(Body {
+                name: name.text.clone(),
+                at,
+                angle,
+                mass,
+                inertia,
+                added_mass,
+                kinetic_energy,
+            });
+        }
+        out
+    }
+
+    /// `½ (m + m_long) v_L² + ½ (m + m_lat) v_S² + ½ (J + J_rot) ω²`, with the
+    /// velocity of `at` resolved along and across the body's axis.
+    fn body_energy(
+        &mut self,
+        at: [ExprId; 2],
+        angle: ExprId,
+        mass: ExprId,
+        inertia: ExprId,
+        added: [ExprId; 3],
+    ) -> ExprId {
+        let vx = self.time_derivative(at[0]);
+        let vy = self.time_derivative(at[1]);
+        let w = self.time_derivative(angle);
+        let cas = &mut self.cas;
+        let (c, s) = (
+            cas.func(crate::cas::Func::Cos, angle),
+            cas.func(crate::cas::Func::Sin, angle),
+        );
+        let a = cas.mul2(vx, c);
+        let b = cas.mul2(vy, s);
+        let v_long = cas.add2(a, b);
+        let a = cas.mul2(vy, c);
+        let b = cas.mul2(vx, s);
+        let v_lat = cas.sub(a, b);
+        let half = cas.rational(1, 2);
+        let m_long = cas.add2(mass, added[0]);
+        let m_lat = cas.add2(mass, added[1]);
+        let j = cas.add2(inertia, added[2]);
+        let v_long2 = cas.powi(v_long, 2);
+        let v_lat2 = cas.powi(v_lat, 2);
+        let w2 = cas.powi(w, 2);
+        let t1 = cas.mul(&[half, m_long, v_long2]);
+        let t2 = cas.mul(&[half, m_lat, v_lat2]);
+        let t3 = cas.mul(&[half, j, w2]);
+        cas.add(&[t1, t2, t3])
+    }
+
+    /// `⟨ω, q'⟩` of a one-form.
+    fn pairing(&mut self, form: &[ExprId]) -> ExprId {
+        let coords = self.all_coords();
+        let mut terms = Vec::new();
+        for (c, &w) in coords.iter().zip(form) {
+            let v = self.cas.symbol(Symbol::new(c, 1));
+            terms.push(self.cas.mul2(w, v));
+        }
+        self.cas.add(&terms)
+    }
+
+    /// The value on `q'` of a one-form or velocity expression, checked to be
+    /// linear and homogeneous in the velocities; with its coefficients.
+    fn velocity_linear(
+        &mut self,
+        e: &Expr,
+        rhs: Option<&Expr>,
+        what: &str,
+    ) -> Option<(ExprId, Vec<ExprId>)> {
+        let lhs = self.value(e, Ctx::Energy)?;
+        let expr = match (lhs, rhs) {
+            (Value::Form(w), None) => {
+                // Coefficients of a one-form depend on position only.
+                self.uses.clear();
+                let mut ok = true;
+                for &c in &w {
+                    for s in self.cas.free_symbols(c) {
+                        if let Some(d) = self.forbidden(&s, e.span, Ctx::Position) {
+                            self.err(d);
+                            ok = false;
+                        }
+                    }
+                }
+                if !ok {
+                    return None;
+                }
+                self.pairing(&w)
+            }
+            (Value::Form(_), Some(r)) => {
+                self.err(
+                    Diagnostic::error(r.span, "a one-form constraint has no right-hand side")
+                        .hint("`constraint w` means ⟨w, q'⟩ = 0"),
+                );
+                return None;
+            }
+            (Value::Scalar(l), Some(r)) => {
+                let r = self.scalar(r, Ctx::Energy, "a constraint's right-hand side")?;
+                self.cas.sub(l, r)
+            }
+            (Value::Scalar(l), None) if what == "damping" => l,
+            (Value::Scalar(_), None) => {
+                self.err(
+                    Diagnostic::error(e.span, "a constraint is an equation")
+                        .hint("write `constraint ... = 0`, or name a one-form: `constraint w`"),
+                );
+                return None;
+            }
+            (v, _) => {
+                self.err(Diagnostic::error(
+                    e.span,
+                    format!(
+                        "a {what} must be a one-form or an expression in velocities, found {}",
+                        v.describe()
+                    ),
+                ));
+                return None;
+            }
+        };
+        let span = rhs.map_or(e.span, |r| e.span.to(r.span));
+        let vels: Vec<Symbol> = self
+            .all_coords()
+            .iter()
+            .map(|c| Symbol::new(c, 1))
+            .collect();
+        let split = self.cas.linear_coefficients(expr, &vels);
+        let (coeffs, rest) = match split {
+            Err(err) => {
+                self.err(cas_error(span, err));
+                return None;
+            }
+            Ok(None) => {
+                self.err(
+                    Diagnostic::error(span, format!("this {what} is not linear in the velocities"))
+                        .hint("routh handles constraints ω(q)·q' = 0 whose coefficients depend on position only"),
+                );
+                return None;
+            }
+            Ok(Some(x)) => x,
+        };
+        match self.cas.is_zero(rest) {
+            Ok(true) => {}
+            Ok(false) => {
+                let shown = self.cas.to_text(rest);
+                self.err(
+                    Diagnostic::error(
+                        span,
+                        format!("this {what} has a term without velocities: `{shown}`"),
+                    )
+                    .hint("it must be homogeneous: ω(q)·q' = 0"),
+                );
+                return None;
+            }
+            Err(err) => {
+                self.err(cas_error(span, err));
+                return None;
+            }
+        }
+        if coeffs.iter().all(|&c| c == self.cas.zero()) {
+            self.err(Diagnostic::error(
+                span,
+                format!("this {what} involves no velocity"),
+            ));
+            return None;
+        }
+        let expr = match self.cas.simplify(expr) {
+            Ok(x) => x,
+            Err(err) => {
+                self.err(cas_error(span, err));
+                return None;
+            }
+        };
+        Some((expr, coeffs))
+    }
+
+    fn check_damping(&mut self) -> Vec<ExprId> {
+        let mut out = Vec::new();
+        for (coef, form, _) in self.damping.clone() {
+            let c = self.scalar(coef, Ctx::Position, "a damping coefficient");
+            let w = self.velocity_linear(form, None, "damping");
+            if let (Some(c), Some((s, _))) = (c, w) {
+                let half = self.cas.rational(1, 2);
+                let s2 = self.cas.powi(s, 2);
+                out.push(self.cas.mul(&[half, c, s2]));
+            }
+        }
+        out
+    }
+
+    fn check_constraints(&mut self) -> Vec<Constraint> {
+        let mut out = Vec::new();
+        for (lhs, rhs, _) in self.constraints.clone() {
+            if let Some((expr, form)) = self.velocity_linear(lhs, rhs, "constraint") {
+                out.push(Constraint { expr, form });
+            }
+        }
+        out
+    }
+
+    fn check_drives(&mut self) -> Vec<Drive> {
+        for (name, (coord, ..)) in self.drives.clone() {
+            match self.names.get(&name).map(|d| d.kind) {
+                Some(Kind::ShapeCoord) => {}
+                Some(Kind::GroupCoord) => self.err(
+                    Diagnostic::error(coord.span, format!("`{name}` is a group coordinate")).hint(
+                        "only shape coordinates are driven; the group moves as the mechanics says",
+                    ),
+                ),
+                _ => {
+                    let mut d = Diagnostic::error(
+                        coord.span,
+                        format!("`{name}` is not a shape coordinate"),
+                    );
+                    let shapes = self.shape_coords.clone();
+                    d = match did_you_mean(&name, shapes.iter().map(String::as_str)) {
+                        Some(s) => d.hint(format!("did you mean `{s}`?")),
+                        None => d.hint(format!("the shape coordinates are {}", shapes.join(", "))),
+                    };
+                    self.err(d);
+                }
+            }
+        }
+        let mut out = Vec::new();
+        for r in self.shape_coords.clone() {
+            let Some((_, mode, _, law, _)) = self.drives.get(&r).cloned() else {
+                out.push(Drive {
+                    coordinate: r,
+                    mode: DriveMode::Velocity,
+                    law: None,
+                });
+                continue;
+            };
+            let ctx = if mode == DriveMode::Velocity {
+                Ctx::VelocityLaw
+            } else {
+                Ctx::Law
+            };
+            let law = match law {
+                None => None,
+                Some(e) => match self.scalar(e, ctx, "a drive law") {
+                    Some(l) => match self.cas.simplify(l) {
+                        Ok(l) => Some(l),
+                        Err(err) => {
+                            self.err(cas_error(e.span, err));
+                            None
+                        }
+                    },
+                    None => None,
+                },
+            };
+            out.push(Drive {
+                coordinate: r,
+                mode,
+                law,
+            });
+        }
+        out
+    }
+
+    fn check_outputs(&mut self) -> Vec<Output> {
+        let mut out = Vec::new();
+        for (name, value, description, _) in self.outputs.clone() {
+            if let Some(prev) = self.names.get(&name.text) {
+                if matches!(prev.kind, Kind::GroupCoord | Kind::ShapeCoord | Kind::Param) {
+                    let d = Diagnostic::error(
+                        name.span,
+                        format!("output `{}` has the name of {}", name.text, prev.kind.describe()),
+                    )
+                    .note(prev.span, "declared here")
+                    .hint("outputs are reported beside coordinates and parameters: choose another name");
+                    self.err(d);
+                    continue;
+                }
+            }
+            let Some(e) = self.scalar(value, Ctx::Law, "an output") else {
+                continue;
+            };
+            match self.cas.simplify(e) {
+                Ok(expr) => out.push(Output {
+                    name: name.text.clone(),
+                    expr,
+                    description,
+                }),
+                Err(err) => self.err(cas_error(value.span, err)),
+            }
+        }
+        out
+    }
+
+    fn named_vectors(&mut self) -> Vec<NamedVector> {
+        let mut out = Vec::new();
+        for name in self.binding_order.clone() {
+            let kind = self.bindings[&name].kind;
+            if !matches!(kind, BindingKind::Point | BindingKind::Vector) {
+                continue;
+            }
+            if let Some(Memo::Done(Value::Tuple(c))) = self.memo.get(&name) {
+                out.push(NamedVector {
+                    name: name.clone(),
+                    is_point: kind == BindingKind::Point,
+                    value: [c[0], c[1]],
+                });
+            }
+        }
+        out
+    }
+}
+
+impl Scope for Checker<'_> {
+    fn ident(
+        &mut self,
+        cas: &mut Cas,
+        name: &str,
+        primes: usize,
+        span: Span,
+    ) -> Result<Value, Diagnostic> {
+        let p = check_primes(primes, span)?;
+        if name == "pi" || name == "t" {
+            if primes > 0 {
+                let what = if name == "t" { "time" } else { "a constant" };
+                return Err(Diagnostic::error(
+                    span,
+                    format!("`{name}` is {what} and has no time derivative"),
+                ));
+            }
+            if name == "pi" {
+                return Ok(Value::Scalar(cas.pi()));
+            }
+            self.uses.push((Symbol::new("t", 0), span));
+            return Ok(Value::Scalar(cas.symbol(Symbol::new("t", 0))));
+        }
+        crate::syntax::lower::check_not_function(name, span)?;
+        let kind = self.names.get(name).map(|d| d.kind);
+        match kind {
+            Some(Kind::GroupCoord | Kind::ShapeCoord) => {
+                let s = Symbol::new(name, p);
+                self.uses.push((s.clone(), span));
+                Ok(Value::Scalar(cas.symbol(s)))
+            }
+            Some(Kind::Param) => {
+                if primes > 0 {
+                    return Err(Diagnostic::error(
+                        span,
+                        format!("parameter `{name}` is constant: it has no time derivative"),
+                    ));
+                }
+                let s = Symbol::new(name, 0);
+                self.uses.push((s.clone(), span));
+                Ok(Value::Scalar(cas.symbol(s)))
+            }
+            Some(Kind::Binding(_)) => {
+                // Evaluate the binding in the checker's own workspace.
+                std::mem::swap(&mut self.cas, cas);
+                let Some(v) = self.binding_value(name, span) else {
+                    std::mem::swap(&mut self.cas, cas);
+                    self.recovered += 1;
+                    return Ok(Value::Scalar(cas.symbol(Symbol::new(name, p))));
+                };
+                let r = Ok(v).and_then(|mut v| {
+                    if primes > 0 {
+                        if let Value::Form(_) = v {
+                            return Err(Diagnostic::error(
+                                span,
+                                format!("`{name}` is a one-form and has no time derivative"),
+                            ));
+                        }
+                        for _ in 0..primes {
+                            v = match v {
+                                Value::Scalar(e) => Value::Scalar(self.time_derivative(e)),
+                                Value::Tuple(xs) => Value::Tuple(
+                                    xs.into_iter().map(|e| self.time_derivative(e)).collect(),
+                                ),
+                                f => f,
+                            };
+                        }
+                    }
+                    Ok(v)
+                });
+                if let Ok(v) = &r {
+                    let mut syms = Vec::new();
+                    for &e in v.parts() {
+                        syms.extend(self.cas.free_symbols(e));
+                    }
+                    syms.sort();
+                    syms.dedup();
+                    self.uses.extend(syms.into_iter().map(|s| (s, span)));
+                }
+                std::mem::swap(&mut self.cas, cas);
+                r
+            }
+            None => {
+                // `dx` is the differential of coordinate `x`.
+                if let Some(c) = name.strip_prefix('d') {
+                    let coords = self.all_coords();
+                    if let Some(i) = coords.iter().position(|q| q == c) {
+                        if primes > 0 {
+                            return Err(Diagnostic::error(
+                                span,
+                                format!("the differential `{name}` has no time derivative"),
+                            ));
+                        }
+                        let n = coords.len();
+                        let form = (0..n)
+                            .map(|j| if j == i { cas.one() } else { cas.zero() })
+                            .collect();
+                        return Ok(Value::Form(form));
+                    }
+                }
+                self.recovered += 1;
+                let placeholder = Ok(Value::Scalar(cas.symbol(Symbol::new(name, p))));
+                // Each unknown name is reported once, where it is first used.
+                if !self.unknown.insert(name.to_string()) {
+                    return placeholder;
+                }
+                let mut d =
+                    Diagnostic::error(span, format!("unknown name `{name}`")).label("not declared");
+                let candidates: Vec<&str> = self.names.keys().map(String::as_str).collect();
+                d = match did_you_mean(name, candidates) {
+                    Some(s) => d.hint(format!("did you mean `{s}`?")),
+                    None => d.hint(format!("declare it, e.g. `param {name} = 1.0`")),
+                };
+                // Report it and go on, so one expression shows all its
+                // unknown names.
+                self.err(d);
+                placeholder
+            }
+        }
+    }
+}
+
+/// The names an expression mentions.
+fn idents(e: &Expr, out: &mut Vec<String>) {
+    use crate::syntax::ast::ExprKind as K;
+    match &e.kind {
+        K::Number(_) => {}
+        K::Ident { name, .. } => out.push(name.clone()),
+        K::Sum(ts) | K::Product(ts) => ts.iter().for_each(|(_, t)| idents(t, out)),
+        K::Pow(a, b) => {
+            idents(a, out);
+            idents(b, out);
+        }
+        K::Neg(a) | K::Paren(a) | K::Norm(a) | K::Component(a, _) => idents(a, out),
+        K::Call { args, .. } | K::Tuple(args) => args.iter().for_each(|a| idents(a, out)),
+    }
+}
+
+fn cas_error(span: Span, e: CasError) -> Diagnostic {
+    match e {
+        CasError::DivisionByZero => Diagnostic::error(span, "this expression divides by zero"),
+        CasError::TooLarge(_) => Diagnostic::error(
+            span,
+            format!("this expression is too large to work with: {e}"),
+        )
+        .hint("split it with `let` bindings, or check for a runaway power"),
+        other => Diagnostic::error(span, format!("{other}")),
+    }
+}
+
+fn without_article(s: &str) -> String {
+    s.strip_prefix("a ").unwrap_or(s).to_string()
+}

@@ -1,0 +1,349 @@
+//! Models: what a model file declares, checked and lowered to CAS
+//! expressions.
+//!
+//! [`load`] reads a file (following `extends`), parses it, and runs every
+//! semantic check ([`check`]), reporting all problems at once as
+//! [`Diagnostics`]. A [`Model`] that comes back is well formed: its group
+//! matches its coordinates, every name is declared, every parameter has a
+//! value, the Lagrangian and Rayleigh function depend on coordinates,
+//! velocities and parameters only, and every constraint is linear and
+//! homogeneous in the velocities. The language itself is documented in
+//! `models/README.md`.
+
+pub mod check;
+pub mod load;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::cas::{Cas, ExprId, Symbol};
+use crate::diag::Diagnostics;
+pub use crate::syntax::ast::DriveMode;
+
+/// The bundled models (`models/NAME.model`), one per system of the
+/// thesis, by the names tools and documents rely on.
+pub const BUNDLED: [&str; 12] = [
+    "beanie",
+    "beanie_damped_a",
+    "beanie_damped_b",
+    "beanie_damped_c",
+    "beanie_nh_a",
+    "chaplygin_beanie",
+    "beanie_nh_c",
+    "stokes_car",
+    "car_on_ice",
+    "kinematic_car",
+    "three_link_swimmer",
+    "chaplygin_beanie_heading_control",
+];
+
+/// The symmetry groups a model may declare.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum GroupKind {
+    /// Rigid motions of the plane, coordinates `(x, y, θ)`.
+    SE2,
+    /// Rotations of the plane, coordinate `θ`.
+    SO2,
+    /// Translations of ℝⁿ (the thesis's "GL(1)" for n = 1).
+    R(usize),
+}
+
+impl GroupKind {
+    /// Largest `n` accepted for `Rn`.
+    pub const MAX_RN: usize = 9;
+
+    /// The group named in a model file (`SE2`, `SO2`, `R1` … `R9`).
+    pub fn from_name(name: &str) -> Option<GroupKind> {
+        match name {
+            "SE2" => Some(GroupKind::SE2),
+            "SO2" => Some(GroupKind::SO2),
+            _ => {
+                let n: usize = name.strip_prefix('R')?.parse().ok()?;
+                (1..=Self::MAX_RN)
+                    .contains(&n)
+                    .then_some(GroupKind::R(n))
+                    .filter(|_| !name[1..].starts_with('0'))
+            }
+        }
+    }
+
+    /// The name as written in model files.
+    pub fn name(self) -> String {
+        match self {
+            GroupKind::SE2 => "SE2".into(),
+            GroupKind::SO2 => "SO2".into(),
+            GroupKind::R(n) => format!("R{n}"),
+        }
+    }
+
+    /// The dimension (number of group coordinates).
+    pub fn dim(self) -> usize {
+        match self {
+            GroupKind::SE2 => 3,
+            GroupKind::SO2 => 1,
+            GroupKind::R(n) => n,
+        }
+    }
+
+    /// The coordinates, in the conventional order.
+    pub fn convention(self) -> String {
+        match self {
+            GroupKind::SE2 => "SE2(x, y, theta)".into(),
+            GroupKind::SO2 => "SO2(theta)".into(),
+            GroupKind::R(1) => "R1(x)".into(),
+            GroupKind::R(n) => {
+                let names: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
+                format!("R{n}({})", names.join(", "))
+            }
+        }
+    }
+}
+
+/// A parameter with its default value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Param {
+    /// The name.
+    pub name: String,
+    /// The default value.
+    pub default: f64,
+    /// The one-line description, if given.
+    pub description: Option<String>,
+}
+
+/// A constraint `⟨ω, q'⟩ = 0`, linear and homogeneous in the velocities.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Constraint {
+    /// `⟨ω, q'⟩`, canonical.
+    pub expr: ExprId,
+    /// The one-form `ω`: one coefficient per coordinate (group, then shape).
+    pub form: Vec<ExprId>,
+}
+
+/// How a shape coordinate is driven, with its default law.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drive {
+    /// The shape coordinate.
+    pub coordinate: String,
+    /// Velocity, acceleration or torque.
+    pub mode: DriveMode,
+    /// The default law (`r' = law`, `r'' = law` or `τ = law`), in time,
+    /// state and parameters; `None`: supplied when simulating.
+    pub law: Option<ExprId>,
+}
+
+/// A named quantity computed along trajectories.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Output {
+    /// The name.
+    pub name: String,
+    /// The value, in time, coordinates, velocities and parameters.
+    pub expr: ExprId,
+    /// The one-line description, if given.
+    pub description: Option<String>,
+}
+
+/// A declared point or vector (kept for drawing and reporting).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedVector {
+    /// The name.
+    pub name: String,
+    /// `true` for `point`, `false` for `vector`.
+    pub is_point: bool,
+    /// The components.
+    pub value: [ExprId; 2],
+}
+
+/// A rigid body (sugar that adds its kinetic energy to the Lagrangian).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Body {
+    /// The name.
+    pub name: String,
+    /// The reference point (where the added mass acts; the centre of mass).
+    pub at: [ExprId; 2],
+    /// The body's angle.
+    pub angle: ExprId,
+    /// Its mass.
+    pub mass: ExprId,
+    /// Its rotational inertia about `at`.
+    pub inertia: ExprId,
+    /// Added mass: longitudinal, lateral (in the body frame) and rotational.
+    pub added_mass: [ExprId; 3],
+    /// The kinetic energy it contributes.
+    pub kinetic_energy: ExprId,
+}
+
+/// A checked model.
+#[derive(Clone)]
+pub struct Model {
+    /// The workspace holding every expression below.
+    pub cas: Cas,
+    /// The model's name.
+    pub name: String,
+    /// The file it came from, as given.
+    pub file: String,
+    /// The files it was read from: its own, then its ancestors', nearest
+    /// first (none for a model given as text).
+    pub paths: Vec<PathBuf>,
+    /// The models it extends, nearest first.
+    pub ancestors: Vec<String>,
+    /// The symmetry group.
+    pub group: GroupKind,
+    /// The group coordinates, in declared order.
+    pub group_coords: Vec<String>,
+    /// The shape coordinates, in declared order.
+    pub shape_coords: Vec<String>,
+    /// The parameters, in declared order.
+    pub params: Vec<Param>,
+    /// The Lagrangian (with every body's kinetic energy), canonical.
+    pub lagrangian: Option<ExprId>,
+    /// The Rayleigh dissipation function (with every `damping` term).
+    pub rayleigh: Option<ExprId>,
+    /// The constraints.
+    pub constraints: Vec<Constraint>,
+    /// One drive per shape coordinate, in shape order.
+    pub drives: Vec<Drive>,
+    /// The named outputs.
+    pub outputs: Vec<Output>,
+    /// The declared points and vectors.
+    pub vectors: Vec<NamedVector>,
+    /// The rigid bodies.
+    pub bodies: Vec<Body>,
+}
+
+/// Stack for checking: generous, so that no accepted nesting (expression
+/// depth times binding depth, both bounded) can overflow it.
+const CHECK_STACK: usize = 256 << 20;
+
+/// Runs `f` with [`CHECK_STACK`] of stack: on a fresh stack segment of the
+/// calling thread unless that much is left already (no thread is spawned).
+fn with_stack<T>(f: impl FnOnce() -> T) -> T {
+    stacker::maybe_grow(CHECK_STACK, CHECK_STACK, f)
+}
+
+/// Reads, parses and checks a model file.
+pub fn load(path: impl AsRef<Path>) -> Result<Model, Diagnostics> {
+    let path = path.as_ref();
+    with_stack(|| {
+        let chain = load::read_chain(path)?;
+        check::check(chain)
+    })
+}
+
+/// Parses and checks a model given as text; `extends` is looked up in `dir`.
+pub fn load_str(name: &str, text: &str, dir: Option<&Path>) -> Result<Model, Diagnostics> {
+    with_stack(|| {
+        let chain = load::chain_from_str(name, text, dir)?;
+        check::check(chain)
+    })
+}
+
+impl Model {
+    /// All coordinates: group, then shape.
+    pub fn coordinates(&self) -> Vec<String> {
+        self.group_coords
+            .iter()
+            .chain(&self.shape_coords)
+            .cloned()
+            .collect()
+    }
+
+    /// The coordinate symbols `q`, group then shape.
+    pub fn coordinate_symbols(&self) -> Vec<Symbol> {
+        self.coordinates()
+            .iter()
+            .map(|c| Symbol::new(c, 0))
+            .collect()
+    }
+
+    /// The velocity symbols `q'`, group then shape.
+    pub fn velocity_symbols(&self) -> Vec<Symbol> {
+        self.coordinates()
+            .iter()
+            .map(|c| Symbol::new(c, 1))
+            .collect()
+    }
+
+    /// The shape coordinates' symbols with `primes` time derivatives.
+    pub fn shape_symbols(&self, primes: u8) -> Vec<Symbol> {
+        self.shape_coords
+            .iter()
+            .map(|c| Symbol::new(c, primes))
+            .collect()
+    }
+
+    /// The first two lines of every report: name, ancestry, configuration
+    /// space (the second indented by `indent`).
+    pub fn heading(&self, indent: &str) -> String {
+        let mut s = format!("model {}", self.name);
+        if !self.ancestors.is_empty() {
+            let _ = write!(s, " (extends {})", self.ancestors.join(" <- "));
+        }
+        let _ = writeln!(
+            s,
+            "\n{indent}configuration  {}({}) x shape({})",
+            self.group.name(),
+            self.group_coords.join(", "),
+            self.shape_coords.join(", ")
+        );
+        s
+    }
+
+    /// A parameter by name.
+    pub fn param(&self, name: &str) -> Option<&Param> {
+        self.params.iter().find(|p| p.name == name)
+    }
+
+    /// A readable summary: what `routh check` prints.
+    pub fn summary(&self) -> String {
+        let cas = &self.cas;
+        let mut s = self.heading("  ");
+        if !self.params.is_empty() {
+            let _ = writeln!(s, "  parameters");
+            let w = self.params.iter().map(|p| p.name.len()).max().unwrap_or(0);
+            for p in &self.params {
+                let _ = write!(s, "    {:w$} = {}", p.name, p.default);
+                if let Some(d) = &p.description {
+                    let _ = write!(s, "    {d}");
+                }
+                let _ = writeln!(s);
+            }
+        }
+        let show = |e: Option<ExprId>| e.map_or("none".to_string(), |e| cas.to_text(e));
+        let _ = writeln!(s, "  lagrangian     {}", show(self.lagrangian));
+        let _ = writeln!(s, "  rayleigh       {}", show(self.rayleigh));
+        if self.constraints.is_empty() {
+            let _ = writeln!(s, "  constraints    none");
+        } else {
+            let _ = writeln!(s, "  constraints");
+            for c in &self.constraints {
+                let _ = writeln!(s, "    {} = 0", cas.to_text(c.expr));
+            }
+        }
+        if self.drives.is_empty() {
+            let _ = writeln!(s, "  drives         none");
+        } else {
+            let _ = writeln!(s, "  drives");
+        }
+        for d in &self.drives {
+            let primes = match d.mode {
+                DriveMode::Velocity => "'",
+                DriveMode::Acceleration => "''",
+                DriveMode::Torque => "",
+            };
+            let lhs = if d.mode == DriveMode::Torque {
+                format!("tau_{}", d.coordinate)
+            } else {
+                format!("{}{primes}", d.coordinate)
+            };
+            let law = d.law.map_or("(input)".to_string(), |l| cas.to_text(l));
+            let _ = writeln!(s, "    {} {}: {lhs} = {law}", d.coordinate, d.mode.name());
+        }
+        if !self.outputs.is_empty() {
+            let _ = writeln!(s, "  outputs");
+            for o in &self.outputs {
+                let _ = writeln!(s, "    {} = {}", o.name, cas.to_text(o.expr));
+            }
+        }
+        s
+    }
+}
