@@ -57,10 +57,10 @@ fn eval(r: &Reference, e: ExprId, env: &Env) -> f64 {
         .unwrap_or_else(|err| panic!("evaluating `{}`: {err}", r.cas.to_text(e)))
 }
 
+/// `got` and `want` agree to `tol`, absolutely or relatively.
 fn close(what: &str, got: f64, want: f64, tol: f64) -> Result<(), TestCaseError> {
-    let scale = 1f64.max(got.abs()).max(want.abs());
     prop_assert!(
-        (got - want).abs() <= tol * scale,
+        approx::relative_eq!(got, want, epsilon = tol, max_relative = tol),
         "{what}: generated {got:e}, symbolic {want:e} (difference {:e})",
         got - want
     );

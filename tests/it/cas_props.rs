@@ -27,8 +27,9 @@ fn value(cas: &Cas, e: ExprId, p: &[f64; 4]) -> Option<f64> {
     cas.eval(e, &env).ok().filter(|v| v.abs() < 1e6)
 }
 
+/// `a` and `b` agree to `tol`, absolutely or relatively.
 fn close(a: f64, b: f64, tol: f64) -> bool {
-    (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))
+    approx::relative_eq!(a, b, epsilon = tol, max_relative = tol)
 }
 
 proptest! {

@@ -236,9 +236,17 @@ fn the_json_report_has_the_documented_layout() {
     for name in BUNDLED {
         let (m, r) = derive(name);
         let text = report::json(&m, &r);
+        // Versioned: `schema_version` first (the layout is
+        // docs/schema/derive.schema.json; the CLI's tests validate it).
+        assert!(
+            text.starts_with("{\n  \"schema_version\": 1,\n  \"model\": "),
+            "{name}: {text}"
+        );
         let v: serde_json::Value =
             serde_json::from_str(&text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+        assert_eq!(v["schema_version"], report::SCHEMA_VERSION, "{name}");
         for key in [
+            "schema_version",
             "model",
             "group",
             "group_coordinates",

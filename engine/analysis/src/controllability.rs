@@ -134,7 +134,8 @@ use std::fmt::Write as _;
 use rustc_hash::FxHashMap as HashMap;
 
 use routh_compiler::cas::{Cas, CasError, ExprId, Matrix, Symbol};
-use routh_compiler::mechanics::reduce::{Case, ReduceError, Reduction};
+use routh_compiler::mechanics::group::Group;
+use routh_compiler::mechanics::reduce::{Case, Curvature, ReduceError, Reduction};
 use routh_compiler::model::{Drive, DriveMode, Model};
 use routh_runtime::Connection;
 
@@ -614,12 +615,6 @@ fn sample_value(s: &Symbol, k: u64, seed: u64) -> f64 {
     }
 }
 
-/// `name`, `name'`, … as a symbol.
-fn parse_symbol(name: &str) -> Symbol {
-    let base = name.trim_end_matches('\'');
-    Symbol::new(base, (name.len() - base.len()) as u8)
-}
-
 /// Where brackets are evaluated.
 struct Numeric {
     params: HashMap<Symbol, f64>,
@@ -946,10 +941,6 @@ fn tower(
     })
 }
 
-fn column(m: &Matrix, j: usize) -> Vec<ExprId> {
-    (0..m.rows()).map(|i| m.get(i, j)).collect()
-}
-
 fn sym_name(s: &Symbol) -> String {
     s.to_string()
 }
@@ -964,189 +955,25 @@ fn horizontal(
     opts: &Options,
     num: &Numeric,
 ) -> Result<Horizontal, ControlError> {
-    let group = &red.group;
-    let n = group.dim();
+    let n = red.group.dim();
     let m = a.cols();
     let r = model.shape_symbols(0);
     let names: Vec<String> = model.shape_coords.clone();
     let a = a.simplify(cas)?;
-    let cols: Vec<Vec<ExprId>> = (0..m).map(|j| column(&a, j)).collect();
-    // D_i ξ = ∂_i ξ − [A_i, ξ].
-    let covariant = |cas: &mut Cas, i: usize, xi: &[ExprId]| -> Result<Vec<ExprId>, CasError> {
-        let br = group.bracket(cas, &cols[i], xi);
-        let mut out = Vec::with_capacity(n);
-        for k in 0..n {
-            let d = cas.diff(xi[k], &r[i]);
-            let s = cas.sub(d, br[k]);
-            out.push(cas.simplify(s)?);
-        }
-        Ok(out)
+    let cols: Vec<Vec<ExprId>> = (0..m).map(|j| a.column_entries(j)).collect();
+    let mut h = Subspaces {
+        group: &red.group,
+        r: &r,
+        names: &names,
+        cols: &cols,
+        num,
+        seen: Seen::default(),
+        fiber: Ranker::new(num),
+        total: Ranker::new(num),
+        levels: Vec::new(),
     };
-    let mut algebra: Vec<AlgebraLevel> = Vec::new();
-    let mut seen = Seen::default();
-    let mut fiber = Ranker::new(num);
-    let mut total = Ranker::new(num);
-    // 𝔥₁
-    let mut elems = Vec::new();
-    let mut own = Ranker::new(num);
-    for (j, c) in cols.iter().enumerate() {
-        if is_zero_vec(cas, c) || seen.check(cas, c)? {
-            continue;
-        }
-        fiber.push(cas, num, c)?;
-        own.push(cas, num, c)?;
-        elems.push(make_bracket(cas, format!("A(∂_{})", names[j]), c.clone())?);
-    }
-    algebra.push(AlgebraLevel {
-        k: 1,
-        rank: own.generic(num.rtol),
-        fiber_rank: fiber.generic(num.rtol),
-        total_rank: 0,
-        fiber_rank_at_point: fiber.at_point(num.rtol),
-        total_rank_at_point: PointRank::Rank(0),
-        elements: elems,
-        truncated: false,
-        too_large: None,
-    });
-    // 𝔥₂: DA(∂_i, ∂_j) = ∂_i A_j − ∂_j A_i − [A_i, A_j]; the reduction's
-    // curvature of the same connection when it has it (computed without
-    // differentiating quotients).
-    let known = red.curvature.get(&kind);
-    let mut prev: Vec<(String, Vec<ExprId>)> = Vec::new();
-    let mut upto: Vec<(String, Vec<ExprId>)> = Vec::new();
-    let mut stopped = false;
-    if opts.algebra_depth >= 2 {
-        let mut elems = Vec::new();
-        let mut own = Ranker::new(num);
-        let mut too_large = None;
-        'pairs: for i in 0..m {
-            for j in i + 1..m {
-                let v = match known.and_then(|c| c.iter().find(|(p, _)| *p == (i, j))) {
-                    Some((_, v)) => simplify_all(cas, v)?,
-                    None => {
-                        let br = group.bracket(cas, &cols[i], &cols[j]);
-                        let mut v = Vec::with_capacity(n);
-                        for k in 0..n {
-                            let d1 = cas.diff(cols[j][k], &r[i]);
-                            let d2 = cas.diff(cols[i][k], &r[j]);
-                            let s = cas.sub(d1, d2);
-                            let s = cas.sub(s, br[k]);
-                            let Some(e) = budgeted(cas.simplify(s), &mut too_large)? else {
-                                break 'pairs;
-                            };
-                            v.push(e);
-                        }
-                        v
-                    }
-                };
-                if is_zero_vec(cas, &v) || seen.check(cas, &v)? {
-                    continue;
-                }
-                let label = format!("DA(∂_{}, ∂_{})", names[i], names[j]);
-                fiber.push(cas, num, &v)?;
-                total.push(cas, num, &v)?;
-                own.push(cas, num, &v)?;
-                elems.push(make_bracket(cas, label.clone(), v.clone())?);
-                prev.push((label, v));
-            }
-        }
-        upto.extend(prev.iter().cloned());
-        stopped = too_large.is_some();
-        algebra.push(AlgebraLevel {
-            k: 2,
-            rank: own.generic(num.rtol),
-            fiber_rank: fiber.generic(num.rtol),
-            total_rank: total.generic(num.rtol),
-            fiber_rank_at_point: fiber.at_point(num.rtol),
-            total_rank_at_point: total.at_point(num.rtol),
-            elements: elems,
-            truncated: false,
-            too_large,
-        });
-    }
-    let mut closed: Option<usize> = None;
-    for k in 3..=opts.algebra_depth {
-        if stopped {
-            break;
-        }
-        if prev.is_empty() {
-            closed.get_or_insert(k - 1);
-            break;
-        }
-        let last = algebra.last().expect("𝔥₂");
-        let reached = |p: PointRank, generic: usize| p.rank().is_none_or(|x| x >= generic);
-        if (last.fiber_rank == n && last.total_rank == n || closed.is_some())
-            && reached(last.fiber_rank_at_point, last.fiber_rank)
-            && reached(last.total_rank_at_point, last.total_rank)
-        {
-            break;
-        }
-        let mut next: Vec<(String, Vec<ExprId>)> = Vec::new();
-        let mut elems = Vec::new();
-        let mut own = Ranker::new(num);
-        let mut truncated = false;
-        let mut too_large = None;
-        'outer: for (xl, xv) in &prev {
-            let mut cands: Vec<(String, Vec<ExprId>)> = Vec::new();
-            for (i, name) in names.iter().enumerate() {
-                let Some(v) = budgeted(covariant(cas, i, xv), &mut too_large)? else {
-                    break 'outer;
-                };
-                cands.push((format!("D_{name} {xl}"), v));
-            }
-            for (yl, yv) in &upto {
-                if yv == xv {
-                    continue;
-                }
-                let b = group.bracket(cas, xv, yv);
-                let mut v = Vec::with_capacity(n);
-                for e in b {
-                    let Some(e) = budgeted(cas.simplify(e), &mut too_large)? else {
-                        break 'outer;
-                    };
-                    v.push(e);
-                }
-                cands.push((format!("[{xl}, {yl}]"), v));
-            }
-            for (label, v) in cands {
-                if is_zero_vec(cas, &v) || seen.check(cas, &v)? {
-                    continue;
-                }
-                if next.len() >= opts.max_per_level {
-                    truncated = true;
-                    break 'outer;
-                }
-                fiber.push(cas, num, &v)?;
-                total.push(cas, num, &v)?;
-                own.push(cas, num, &v)?;
-                elems.push(make_bracket(cas, label.clone(), v.clone())?);
-                next.push((label, v));
-            }
-        }
-        let before = algebra.last().map_or(0, |l| l.total_rank);
-        let incomplete = truncated || too_large.is_some();
-        stopped = too_large.is_some();
-        algebra.push(AlgebraLevel {
-            k,
-            rank: own.generic(num.rtol),
-            fiber_rank: fiber.generic(num.rtol),
-            total_rank: total.generic(num.rtol),
-            fiber_rank_at_point: fiber.at_point(num.rtol),
-            total_rank_at_point: total.at_point(num.rtol),
-            elements: elems,
-            truncated,
-            too_large,
-        });
-        let after = algebra.last().map_or(0, |l| l.total_rank);
-        if closed.is_none() && after == before && after < n && !incomplete {
-            closed = Some(k - 1);
-        }
-        upto.extend(next.iter().cloned());
-        prev = next;
-    }
-    if prev.is_empty() && closed.is_none() && !stopped {
-        closed = Some(algebra.last().map_or(1, |l| l.k));
-    }
+    let closed = h.build(cas, red.curvature.get(&kind), opts)?;
+    let algebra = h.levels;
     let verdict = |rank_of: &dyn Fn(&AlgebraLevel) -> usize| -> Verdict {
         let last = algebra.last().expect("𝔥₁");
         if let Some(l) = algebra.iter().find(|l| rank_of(l) == n) {
@@ -1163,33 +990,18 @@ fn horizontal(
             }
         }
     };
-    let fiber_v = verdict(&|l| l.fiber_rank);
-    let total_v = verdict(&|l| l.total_rank);
-    let fiber_at_point = algebra
-        .iter()
-        .find(|l| l.fiber_rank_at_point == PointRank::Rank(n))
-        .map(|l| l.k);
-    let total_at_point = algebra
-        .iter()
-        .find(|l| l.total_rank_at_point == PointRank::Rank(n))
-        .map(|l| l.k);
-    // Horizontal lifts on Q = G × M.
-    let mut z: Vec<Symbol> = model
-        .group_coords
-        .iter()
-        .map(|c| Symbol::new(c, 0))
-        .collect();
-    z.extend(r.iter().cloned());
-    let mut gens = Vec::with_capacity(m);
-    for (j, c) in cols.iter().enumerate() {
-        let minus: Vec<ExprId> = c.iter().map(|&e| cas.neg(e)).collect();
-        let mut v = group.reconstruct(cas, &minus);
-        for i in 0..m {
-            v.push(if i == j { cas.one() } else { cas.zero() });
-        }
-        gens.push((format!("X_{}", names[j]), v));
-    }
-    let tower = tower(cas, &z, gens, opts, num)?;
+    let fiber = verdict(&|l| l.fiber_rank);
+    let total = verdict(&|l| l.total_rank);
+    let at_point = |rank_of: &dyn Fn(&AlgebraLevel) -> PointRank| {
+        algebra
+            .iter()
+            .find(|l| rank_of(l) == PointRank::Rank(n))
+            .map(|l| l.k)
+    };
+    let fiber_at_point = at_point(&|l| l.fiber_rank_at_point);
+    let total_at_point = at_point(&|l| l.total_rank_at_point);
+    let lifts = horizontal_lifts(cas, red, &names, &cols);
+    let tower = tower(cas, &lift_coordinates(model), lifts, opts, num)?;
     let mut columns = Vec::with_capacity(m);
     for (j, c) in cols.iter().enumerate() {
         columns.push(make_bracket(cas, format!("A(∂_{})", names[j]), c.clone())?);
@@ -1200,12 +1012,297 @@ fn horizontal(
         a,
         columns,
         algebra,
-        fiber: fiber_v,
-        total: total_v,
+        fiber,
+        total,
         fiber_at_point,
         total_at_point,
         tower,
     })
+}
+
+/// The coordinates of `Q = G × M`: group, then shape.
+fn lift_coordinates(model: &Model) -> Vec<Symbol> {
+    let mut z: Vec<Symbol> = model
+        .group_coords
+        .iter()
+        .map(|c| Symbol::new(c, 0))
+        .collect();
+    z.extend(model.shape_symbols(0));
+    z
+}
+
+/// The horizontal lifts `X_j = (T(g)(−A(∂_j)), ∂_j)` of the shape
+/// directions to `Q = G × M`.
+fn horizontal_lifts(
+    cas: &mut Cas,
+    red: &Reduction,
+    names: &[String],
+    cols: &[Vec<ExprId>],
+) -> Vec<(String, Vec<ExprId>)> {
+    let m = cols.len();
+    let mut gens = Vec::with_capacity(m);
+    for (j, c) in cols.iter().enumerate() {
+        let minus: Vec<ExprId> = c.iter().map(|&e| cas.neg(e)).collect();
+        let mut v = red.group.reconstruct(cas, &minus);
+        for i in 0..m {
+            v.push(if i == j { cas.one() } else { cas.zero() });
+        }
+        gens.push((format!("X_{}", names[j]), v));
+    }
+    gens
+}
+
+/// Labelled Lie algebra elements.
+type Elements = Vec<(String, Vec<ExprId>)>;
+
+/// The Lie algebra subspaces `𝔥₁ ⊂ 𝔥₂ ⊂ …` of a connection with columns
+/// `A(∂_j)`, built level by level, with the ranks of the fiber part and of
+/// the whole so far.
+struct Subspaces<'a> {
+    group: &'a Group,
+    r: &'a [Symbol],
+    names: &'a [String],
+    cols: &'a [Vec<ExprId>],
+    num: &'a Numeric,
+    seen: Seen,
+    fiber: Ranker,
+    total: Ranker,
+    levels: Vec<AlgebraLevel>,
+}
+
+impl Subspaces<'_> {
+    /// Every level up to `opts.algebra_depth` (or until the ranks are full,
+    /// the subspaces close, or an element is too large); returns the level
+    /// at which they closed, if they did.
+    fn build(
+        &mut self,
+        cas: &mut Cas,
+        known: Option<&Curvature>,
+        opts: &Options,
+    ) -> Result<Option<usize>, ControlError> {
+        let n = self.group.dim();
+        self.first(cas)?;
+        let mut prev: Elements = Vec::new();
+        let mut upto: Elements = Vec::new();
+        let mut stopped = false;
+        if opts.algebra_depth >= 2 {
+            prev = self.second(cas, known)?;
+            upto.extend(prev.iter().cloned());
+            stopped = self.levels.last().is_some_and(|l| l.too_large.is_some());
+        }
+        let mut closed: Option<usize> = None;
+        for k in 3..=opts.algebra_depth {
+            if stopped {
+                break;
+            }
+            if prev.is_empty() {
+                closed.get_or_insert(k - 1);
+                break;
+            }
+            let last = self.levels.last().expect("𝔥₂");
+            let reached = |p: PointRank, generic: usize| p.rank().is_none_or(|x| x >= generic);
+            if (last.fiber_rank == n && last.total_rank == n || closed.is_some())
+                && reached(last.fiber_rank_at_point, last.fiber_rank)
+                && reached(last.total_rank_at_point, last.total_rank)
+            {
+                break;
+            }
+            let before = last.total_rank;
+            let next = self.higher(cas, k, &prev, &upto, opts)?;
+            let level = self.levels.last().expect("𝔥_k");
+            let incomplete = level.truncated || level.too_large.is_some();
+            stopped = level.too_large.is_some();
+            let after = level.total_rank;
+            if closed.is_none() && after == before && after < n && !incomplete {
+                closed = Some(k - 1);
+            }
+            upto.extend(next.iter().cloned());
+            prev = next;
+        }
+        if prev.is_empty() && closed.is_none() && !stopped {
+            closed = Some(self.levels.last().map_or(1, |l| l.k));
+        }
+        Ok(closed)
+    }
+
+    /// Whether `v` is new: neither zero nor seen before (up to sign); it
+    /// is remembered as seen.
+    fn fresh(&mut self, cas: &mut Cas, v: &[ExprId]) -> Result<bool, ControlError> {
+        Ok(!is_zero_vec(cas, v) && !self.seen.check(cas, v)?)
+    }
+
+    /// Adds `v` to the level's elements and to the ranks (the whole's too
+    /// when `in_total`).
+    fn record(
+        &mut self,
+        cas: &mut Cas,
+        own: &mut Ranker,
+        elems: &mut Vec<Bracket>,
+        label: &str,
+        v: &[ExprId],
+        in_total: bool,
+    ) -> Result<(), ControlError> {
+        self.fiber.push(cas, self.num, v)?;
+        if in_total {
+            self.total.push(cas, self.num, v)?;
+        }
+        own.push(cas, self.num, v)?;
+        elems.push(make_bracket(cas, label.to_string(), v.to_vec())?);
+        Ok(())
+    }
+
+    /// Records level `k`.
+    fn push_level(
+        &mut self,
+        k: usize,
+        own: &Ranker,
+        elements: Vec<Bracket>,
+        truncated: bool,
+        too_large: Option<String>,
+    ) {
+        let rtol = self.num.rtol;
+        let first = k == 1;
+        self.levels.push(AlgebraLevel {
+            k,
+            rank: own.generic(rtol),
+            fiber_rank: self.fiber.generic(rtol),
+            total_rank: if first { 0 } else { self.total.generic(rtol) },
+            fiber_rank_at_point: self.fiber.at_point(rtol),
+            total_rank_at_point: if first {
+                PointRank::Rank(0)
+            } else {
+                self.total.at_point(rtol)
+            },
+            elements,
+            truncated,
+            too_large,
+        });
+    }
+
+    /// `𝔥₁`: the columns `A(∂_j)`.
+    fn first(&mut self, cas: &mut Cas) -> Result<(), ControlError> {
+        let mut elems = Vec::new();
+        let mut own = Ranker::new(self.num);
+        for (j, c) in self.cols.iter().enumerate() {
+            if self.fresh(cas, c)? {
+                let label = format!("A(∂_{})", self.names[j]);
+                self.record(cas, &mut own, &mut elems, &label, c, false)?;
+            }
+        }
+        self.push_level(1, &own, elems, false, None);
+        Ok(())
+    }
+
+    /// `𝔥₂`: `DA(∂_i, ∂_j) = ∂_i A_j − ∂_j A_i − [A_i, A_j]`, the
+    /// reduction's curvature of the same connection when it has it
+    /// (computed without differentiating quotients).
+    fn second(
+        &mut self,
+        cas: &mut Cas,
+        known: Option<&Curvature>,
+    ) -> Result<Elements, ControlError> {
+        let (n, m) = (self.group.dim(), self.cols.len());
+        let mut elems = Vec::new();
+        let mut own = Ranker::new(self.num);
+        let mut too_large = None;
+        let mut prev = Vec::new();
+        'pairs: for i in 0..m {
+            for j in i + 1..m {
+                let v = match known.and_then(|c| c.iter().find(|(p, _)| *p == (i, j))) {
+                    Some((_, v)) => simplify_all(cas, v)?,
+                    None => {
+                        let (ci, cj) = (&self.cols[i], &self.cols[j]);
+                        let br = self.group.bracket(cas, ci, cj);
+                        let mut v = Vec::with_capacity(n);
+                        for k in 0..n {
+                            let d1 = cas.diff(cj[k], &self.r[i]);
+                            let d2 = cas.diff(ci[k], &self.r[j]);
+                            let s = cas.sub(d1, d2);
+                            let s = cas.sub(s, br[k]);
+                            let Some(e) = budgeted(cas.simplify(s), &mut too_large)? else {
+                                break 'pairs;
+                            };
+                            v.push(e);
+                        }
+                        v
+                    }
+                };
+                if self.fresh(cas, &v)? {
+                    let label = format!("DA(∂_{}, ∂_{})", self.names[i], self.names[j]);
+                    self.record(cas, &mut own, &mut elems, &label, &v, true)?;
+                    prev.push((label, v));
+                }
+            }
+        }
+        self.push_level(2, &own, elems, false, too_large);
+        Ok(prev)
+    }
+
+    /// `D_i ξ = ∂_i ξ − [A_i, ξ]`.
+    fn covariant(&self, cas: &mut Cas, i: usize, xi: &[ExprId]) -> Result<Vec<ExprId>, CasError> {
+        let br = self.group.bracket(cas, &self.cols[i], xi);
+        let mut out = Vec::with_capacity(xi.len());
+        for k in 0..self.group.dim() {
+            let d = cas.diff(xi[k], &self.r[i]);
+            let s = cas.sub(d, br[k]);
+            out.push(cas.simplify(s)?);
+        }
+        Ok(out)
+    }
+
+    /// `𝔥_k`, `k ≥ 3`: covariant derivatives of the last level's elements
+    /// and their brackets with every element so far.
+    fn higher(
+        &mut self,
+        cas: &mut Cas,
+        k: usize,
+        prev: &Elements,
+        upto: &Elements,
+        opts: &Options,
+    ) -> Result<Elements, ControlError> {
+        let n = self.group.dim();
+        let mut next: Elements = Vec::new();
+        let mut elems = Vec::new();
+        let mut own = Ranker::new(self.num);
+        let mut truncated = false;
+        let mut too_large = None;
+        'outer: for (xl, xv) in prev {
+            let mut cands: Elements = Vec::new();
+            for (i, name) in self.names.iter().enumerate() {
+                let Some(v) = budgeted(self.covariant(cas, i, xv), &mut too_large)? else {
+                    break 'outer;
+                };
+                cands.push((format!("D_{name} {xl}"), v));
+            }
+            for (yl, yv) in upto {
+                if yv == xv {
+                    continue;
+                }
+                let b = self.group.bracket(cas, xv, yv);
+                let mut v = Vec::with_capacity(n);
+                for e in b {
+                    let Some(e) = budgeted(cas.simplify(e), &mut too_large)? else {
+                        break 'outer;
+                    };
+                    v.push(e);
+                }
+                cands.push((format!("[{xl}, {yl}]"), v));
+            }
+            for (label, v) in cands {
+                if !self.fresh(cas, &v)? {
+                    continue;
+                }
+                if next.len() >= opts.max_per_level {
+                    truncated = true;
+                    break 'outer;
+                }
+                self.record(cas, &mut own, &mut elems, &label, &v, true)?;
+                next.push((label, v));
+            }
+        }
+        self.push_level(k, &own, elems, truncated, too_large);
+        Ok(next)
+    }
 }
 
 /// A copy of the model whose drives have no default laws.
@@ -1401,7 +1498,7 @@ pub fn analyze_reduction(
         point: opts
             .point
             .iter()
-            .map(|(n, v)| (parse_symbol(n), *v))
+            .map(|(n, v)| (Symbol::from_primed(n), *v))
             .collect(),
         samples: opts.samples.max(1),
         seed: opts.seed,
@@ -1409,7 +1506,7 @@ pub fn analyze_reduction(
     };
     let mut notes = Vec::new();
     for (name, _) in &opts.point {
-        let s = parse_symbol(name);
+        let s = Symbol::from_primed(name);
         let eq = &red.equations;
         let known = model.coordinate_symbols().contains(&s)
             || eq.state.contains(&s)
@@ -1445,7 +1542,11 @@ pub fn analyze_reduction(
                     label(k, kinematic)
                 ));
             }
-            red.connection(k).is_some().then_some(k).into_iter().collect()
+            red.connection(k)
+                .is_some()
+                .then_some(k)
+                .into_iter()
+                .collect()
         }
     };
     let mut hs = Vec::new();
@@ -1748,7 +1849,10 @@ pub fn values_at(
             .iter()
             .map(|(n, v)| (Symbol::new(n, 0), *v))
             .collect(),
-        point: point.iter().map(|(n, v)| (parse_symbol(n), *v)).collect(),
+        point: point
+            .iter()
+            .map(|(n, v)| (Symbol::from_primed(n), *v))
+            .collect(),
         samples: 1,
         seed: 0,
         rtol: c.options.tolerance,
@@ -1804,7 +1908,10 @@ mod tests {
         assert!(c.drift.is_none(), "driftless");
         assert_eq!(c.horizontal.len(), 1);
         let h = &c.horizontal[0];
-        assert_eq!((h.connection, h.kinematic), (Connection::Nonholonomic, true));
+        assert_eq!(
+            (h.connection, h.kinematic),
+            (Connection::Nonholonomic, true)
+        );
         let t = &h.tower;
         assert_eq!(t.dim(), 5);
         assert_eq!(&t.generic_ranks()[..4], &[2, 3, 4, 5]);
@@ -1988,7 +2095,10 @@ mod tests {
         let c = analyze(&load("beanie_nh_a"), &Options::default()).unwrap();
         assert_eq!(c.case, Case::GeneralPrincipalBundle);
         let h = &c.horizontal[0];
-        assert_eq!((h.connection, h.kinematic), (Connection::Nonholonomic, false));
+        assert_eq!(
+            (h.connection, h.kinematic),
+            (Connection::Nonholonomic, false)
+        );
         assert_eq!(
             h.fiber,
             Verdict::No {

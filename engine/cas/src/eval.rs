@@ -220,12 +220,7 @@ impl Tape {
     /// A tape from instructions in register order (for code generation's
     /// straight-line programs).
     /// Registers: the inputs, then `consts`, then one per instruction.
-    pub fn from_ops(
-        ops: Vec<Op>,
-        consts: Vec<f64>,
-        outputs: Vec<u32>,
-        n_inputs: usize,
-    ) -> Tape {
+    pub fn from_ops(ops: Vec<Op>, consts: Vec<f64>, outputs: Vec<u32>, n_inputs: usize) -> Tape {
         Tape {
             ops,
             args: Vec::new(),

@@ -63,12 +63,65 @@ impl Symbol {
         }
     }
 
+    /// `text` split into its name and the number of primes that end it
+    /// (`("x", 2)` for `x''`).
+    pub fn split_primes(text: &str) -> (&str, usize) {
+        let name = text.trim_end_matches('\'');
+        (name, text.len() - name.len())
+    }
+
+    /// `name`, `name'`, … as a symbol, without checking the name (for
+    /// names that come from a checked model).
+    pub fn from_primed(text: &str) -> Symbol {
+        let (name, primes) = Symbol::split_primes(text);
+        Symbol::new(name, u8::try_from(primes).unwrap_or(u8::MAX))
+    }
+
     /// The same symbol with one more time derivative.
     pub fn dot(&self) -> Symbol {
         Symbol {
             name: self.name.clone(),
             primes: self.primes + 1,
         }
+    }
+}
+
+/// Most primes a parsed symbol may carry.
+pub const MAX_PRIMES: usize = 8;
+
+/// Why a text is not a symbol.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ParseSymbolError(String);
+
+impl fmt::Display for ParseSymbolError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "`{}` is not a variable name (write e.g. `x`, `theta` or `x'`)",
+            self.0
+        )
+    }
+}
+
+impl std::error::Error for ParseSymbolError {}
+
+impl std::str::FromStr for Symbol {
+    type Err = ParseSymbolError;
+
+    /// An identifier (letters, digits and `_`, not starting with a digit,
+    /// not `pi`) followed by at most [`MAX_PRIMES`] primes, e.g. `theta` or
+    /// `x'`; surrounding white space is ignored.
+    fn from_str(s: &str) -> Result<Symbol, ParseSymbolError> {
+        let (name, primes) = Symbol::split_primes(s.trim());
+        let valid = name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !valid || name == "pi" || primes > MAX_PRIMES {
+            return Err(ParseSymbolError(s.to_string()));
+        }
+        Ok(Symbol::new(name, primes as u8))
     }
 }
 

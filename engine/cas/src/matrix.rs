@@ -122,6 +122,11 @@ impl Matrix {
         &self.data
     }
 
+    /// The entries of column `j`, top to bottom.
+    pub fn column_entries(&self, j: usize) -> Vec<ExprId> {
+        (0..self.rows).map(|i| self.get(i, j)).collect()
+    }
+
     /// Column `j` as a `rows × 1` matrix.
     pub fn column(&self, j: usize) -> Matrix {
         Matrix::new(

@@ -6,22 +6,22 @@
 
 use std::path::PathBuf;
 
-use routh_analysis::controllability::{
-    Bracket, Controllability, PointRank, Tower, Verdict,
-};
+use routh_analysis::controllability::{Bracket, Controllability, PointRank, Tower, Verdict};
 use routh_analysis::curvature::CurvatureGrid;
 use routh_analysis::gait::{Direction, GaitReport, Path};
 use routh_compiler::mechanics::report::Json;
 use routh_compiler::model::Model;
 
+use crate::Failure;
+
 /// The document as text; a number that is not finite where the layout
-/// has no `null` for it is refused, with where it is.
-pub fn render(doc: &Json) -> Result<String, String> {
+/// has no `null` for it is refused (a run-time failure), with where it is.
+pub fn render(doc: &Json) -> Result<String, Failure> {
     match doc.non_finite() {
         None => Ok(doc.render()),
-        Some(at) => Err(format!(
+        Some(at) => Err(Failure::Runtime(format!(
             "error: cannot write JSON: the value at `{at}` is not finite (JSON has no NaN or infinity); use --format text"
-        )),
+        ))),
     }
 }
 
@@ -69,7 +69,9 @@ pub fn check(models: &[Model]) -> Json {
 
 fn model(m: &Model) -> Json {
     let cas = &m.cas;
-    let expr = |e: Option<routh_compiler::cas::ExprId>| e.map_or(Json::Null, |e| Json::Str(cas.to_text(e)));
+    let expr = |e: Option<routh_compiler::cas::ExprId>| {
+        e.map_or(Json::Null, |e| Json::Str(cas.to_text(e)))
+    };
     Json::Obj(vec![
         key("file", Json::str(&m.file)),
         key("model", Json::str(&m.name)),
@@ -147,9 +149,9 @@ pub fn curvature(grid: &CurvatureGrid, written: &[PathBuf]) -> Json {
         .iter()
         .enumerate()
         .map(|(k, c)| {
-            let (lo, hi) = grid
-                .extent(k)
-                .map_or((Json::Null, Json::Null), |(lo, hi)| (Json::Num(lo), Json::Num(hi)));
+            let (lo, hi) = grid.extent(k).map_or((Json::Null, Json::Null), |(lo, hi)| {
+                (Json::Num(lo), Json::Num(hi))
+            });
             let peaks = grid
                 .peaks
                 .iter()
@@ -175,7 +177,10 @@ pub fn curvature(grid: &CurvatureGrid, written: &[PathBuf]) -> Json {
         key("connection", Json::str(grid.connection.name())),
         key(
             "plane",
-            Json::Arr(vec![axis(&grid.names.0, &grid.ri), axis(&grid.names.1, &grid.rj)]),
+            Json::Arr(vec![
+                axis(&grid.names.0, &grid.ri),
+                axis(&grid.names.1, &grid.rj),
+            ]),
         ),
         key("base", Json::nums(grid.base.iter().copied())),
         key("missing", count(grid.missing())),
@@ -260,7 +265,12 @@ pub fn gait(rep: &GaitReport, written: &[PathBuf]) -> Json {
         key("rate", vector(&rep.rate())),
         key(
             "log_displacement",
-            Json::Arr(rep.log_displacement.iter().map(|&x| num_or_null(x)).collect()),
+            Json::Arr(
+                rep.log_displacement
+                    .iter()
+                    .map(|&x| num_or_null(x))
+                    .collect(),
+            ),
         ),
         key("first_order", vector(&rep.first_order)),
         key("second_order", vector(&rep.second_order)),
@@ -307,7 +317,11 @@ pub fn controllability(c: &Controllability) -> Json {
                         key("fiber_rank_at_point", point_rank(l.fiber_rank_at_point)),
                         key(
                             "total_rank",
-                            if l.k == 1 { Json::Null } else { count(l.total_rank) },
+                            if l.k == 1 {
+                                Json::Null
+                            } else {
+                                count(l.total_rank)
+                            },
                         ),
                         key(
                             "total_rank_at_point",
@@ -323,7 +337,7 @@ pub fn controllability(c: &Controllability) -> Json {
                 })
                 .collect();
             Json::Obj(vec![
-                key("connection", Json::str(h.connection.name())),
+                key("connection", Json::str(h.name())),
                 key("dimension", count(h.a.rows())),
                 key("columns", brackets(c, &h.columns)),
                 key("algebra", Json::Arr(algebra)),
@@ -370,10 +384,7 @@ pub fn controllability(c: &Controllability) -> Json {
                         .collect(),
                 ),
             ),
-            key(
-                "stlc_from_equilibria",
-                Json::Bool(d.stlc_from_equilibria()),
-            ),
+            key("stlc_from_equilibria", Json::Bool(d.stlc_from_equilibria())),
         ]),
     };
     Json::document(vec![
@@ -396,7 +407,7 @@ pub fn controllability(c: &Controllability) -> Json {
         key(
             "dissipative_limit",
             c.dissipative_limit()
-                .map_or(Json::Null, |h| Json::str(h.connection.name())),
+                .map_or(Json::Null, |h| Json::str(h.name())),
         ),
         key("notes", Json::strs(&c.notes)),
     ])
@@ -471,4 +482,37 @@ fn tower(c: &Controllability, t: &Tower) -> Json {
         key("verdict", verdict(t.verdict)),
         key("full_at_point", opt_count(t.full_at_point)),
     ])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_number_that_is_not_finite_is_refused_with_where_it_is() {
+        let doc = Json::document(vec![key(
+            "a/b",
+            Json::Arr(vec![Json::Num(1.0), Json::Num(f64::NAN)]),
+        )]);
+        let err = render(&doc).unwrap_err();
+        assert!(
+            err.contains("the value at `/a~1b/1` is not finite"),
+            "{err}"
+        );
+        // Where the layout has null for "undefined", it is written so.
+        let doc = Json::document(vec![key("x", num_or_null(f64::INFINITY))]);
+        assert_eq!(
+            render(&doc).unwrap(),
+            "{\n  \"schema_version\": 1,\n  \"x\": null\n}"
+        );
+    }
+
+    #[test]
+    fn numbers_are_written_in_full_precision() {
+        let doc = Json::nums([0.1, -2.0, 1.0 / 3.0, 2.5e-13, 1e300, -0.0]);
+        assert_eq!(
+            doc.render(),
+            "[0.1, -2, 0.3333333333333333, 2.5e-13, 1e300, -0]"
+        );
+    }
 }

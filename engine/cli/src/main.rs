@@ -254,7 +254,9 @@ enum Command {
         #[arg(long, value_enum, default_value_t = DataFormat::Text)]
         format: DataFormat,
     },
-    /// Print a shell completion script, e.g. `routh completions bash >
+    /// Print a shell completion script.
+    ///
+    /// For example `routh completions bash >
     /// ~/.local/share/bash-completion/completions/routh`.
     Completions {
         /// The shell.
@@ -425,9 +427,8 @@ fn out_dir(dir: &Path) -> Result<(), Failure> {
             dir.display()
         )));
     }
-    std::fs::create_dir_all(dir).map_err(|e| {
-        Failure::Runtime(format!("error: cannot create `{}`: {e}", dir.display()))
-    })
+    std::fs::create_dir_all(dir)
+        .map_err(|e| Failure::Runtime(format!("error: cannot create `{}`: {e}", dir.display())))
 }
 
 /// "wrote A, B, C".
@@ -500,7 +501,8 @@ fn run(cli: Cli) -> Result<String, Failure> {
             })?;
             if ops {
                 let rows: Vec<String> = g
-                    .programs.ops
+                    .programs
+                    .ops
                     .iter()
                     .map(|(f, c)| {
                         format!(
@@ -584,14 +586,8 @@ fn run(cli: Cli) -> Result<String, Failure> {
             };
             let (grid, files) = crate::commands::curvature(&model, &params, &req, &stem)?;
             match format {
-                DataFormat::Text => Ok(format!(
-                    "{}\n{}",
-                    grid.summary().trim_end(),
-                    wrote(&files)
-                )),
-                DataFormat::Json => {
-                    json::render(&json::curvature(&grid, &files)).map_err(Failure::Runtime)
-                }
+                DataFormat::Text => Ok(format!("{}\n{}", grid.summary().trim_end(), wrote(&files))),
+                DataFormat::Json => json::render(&json::curvature(&grid, &files)),
             }
         }
         Command::Gait {
@@ -639,16 +635,9 @@ fn run(cli: Cli) -> Result<String, Failure> {
                 .as_deref()
                 .map(|dir| out_file(Some(dir), &format!("{name}.csv")))
                 .transpose()?;
-            let figure = plot
-                .then(|| out_file(out.as_deref(), &name))
-                .transpose()?;
-            let (rep, files) = crate::commands::gait(
-                &model,
-                &params,
-                &req,
-                csv.as_deref(),
-                figure.as_deref(),
-            )?;
+            let figure = plot.then(|| out_file(out.as_deref(), &name)).transpose()?;
+            let (rep, files) =
+                crate::commands::gait(&model, &params, &req, csv.as_deref(), figure.as_deref())?;
             match format {
                 DataFormat::Text => {
                     let mut s = rep.report().trim_end().to_string();
@@ -658,7 +647,7 @@ fn run(cli: Cli) -> Result<String, Failure> {
                     }
                     Ok(s)
                 }
-                DataFormat::Json => json::render(&json::gait(&rep, &files)).map_err(Failure::Runtime),
+                DataFormat::Json => json::render(&json::gait(&rep, &files)),
             }
         }
         Command::Controllability {
@@ -696,7 +685,7 @@ fn run(cli: Cli) -> Result<String, Failure> {
                 .map_err(|e| Failure::Runtime(format!("error: {e}")))?;
             match format {
                 DataFormat::Text => Ok(c.report().trim_end().to_string()),
-                DataFormat::Json => json::render(&json::controllability(&c)).map_err(Failure::Runtime),
+                DataFormat::Json => json::render(&json::controllability(&c)),
             }
         }
         Command::Check { models, format } => {
@@ -718,7 +707,7 @@ fn run(cli: Cli) -> Result<String, Failure> {
                     .map(|m| format!("{}ok: {} checks", m.summary(), m.file))
                     .collect::<Vec<_>>()
                     .join("\n\n")),
-                DataFormat::Json => json::render(&json::check(&checked)).map_err(Failure::Runtime),
+                DataFormat::Json => json::render(&json::check(&checked)),
             }
         }
         Command::Simplify { expr, format } => {

@@ -66,8 +66,10 @@ fn errors_exit_non_zero_with_a_pointer() {
         err,
         "syntax error at line 1, column 5: expected an expression, found `*`\n  1 + * 2\n      ^"
     );
+    // A budget exceeded is a run-time failure; an undefined expression is
+    // the argument's fault.
     let (code, _, err) = routh(&["simplify", "(a + b)^100000"]);
-    assert_eq!(code, 2);
+    assert_eq!(code, 1);
     assert!(err.contains("too large"), "{err}");
     let (code, _, err) = routh(&["simplify", "1/(sin(x)^2 + cos(x)^2 - 1)"]);
     assert_eq!((code, err.as_str()), (2, "error: division by zero"));
@@ -82,6 +84,23 @@ fn errors_exit_non_zero_with_a_pointer() {
 /// The bundled models directory (the crate sits in `engine/`).
 fn model(name: &str) -> String {
     format!("{}/../../models/{name}.model", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The names of the bundled models (`models/*.model`), sorted.
+fn bundled() -> Vec<String> {
+    let mut names: Vec<String> =
+        std::fs::read_dir(format!("{}/../../models", env!("CARGO_MANIFEST_DIR")))
+            .unwrap()
+            .filter_map(|e| {
+                let p = e.ok()?.path();
+                if p.extension()? != "model" {
+                    return None;
+                }
+                Some(p.file_stem()?.to_str()?.to_string())
+            })
+            .collect();
+    names.sort();
+    names
 }
 
 #[test]
@@ -154,7 +173,10 @@ fn derive_reports_in_three_formats_and_verifies() {
     assert!(out.contains("\\usepackage{amsmath,amssymb}"), "{out}");
     let (code, out, _) = routh(&["derive", &model("stokes_car"), "--format", "json"]);
     assert_eq!(code, 0);
-    assert!(out.starts_with("{\n  \"model\": \"stokes_car\""), "{out}");
+    assert!(
+        out.starts_with("{\n  \"schema_version\": 1,\n  \"model\": \"stokes_car\""),
+        "{out}"
+    );
     assert!(out.contains("\"locked_inertia\": null"), "{out}");
     let (code, out, _) = routh(&["derive", &model("beanie_damped_b"), "--verify", "20"]);
     assert_eq!(code, 0);
@@ -176,7 +198,8 @@ fn derive_refuses_a_model_that_is_not_invariant() {
     .unwrap();
     let (code, out, err) = routh(&["derive", path.to_str().unwrap()]);
     std::fs::remove_dir_all(&dir).ok();
-    assert_eq!(code, 2);
+    // The model checks; its reduction fails: a run-time failure.
+    assert_eq!(code, 1);
     assert!(out.is_empty());
     assert!(
         err.contains("not SE2-invariant: the term `-g*m*y`"),
@@ -324,9 +347,12 @@ fn simulate_runs_every_bundled_model() {
 
 #[test]
 fn simulate_columns_and_output_file() {
-    let dir = std::env::temp_dir().join(format!("routh-sim-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("beanie.csv");
+    // --out names a directory, created if missing; the file is named
+    // after the model.
+    let dir = std::env::temp_dir()
+        .join(format!("routh-sim-{}", std::process::id()))
+        .join("new");
+    let file = dir.join("chaplygin_beanie_heading_control.csv");
     let path = model("chaplygin_beanie_heading_control");
     let (code, out, err) = routh(&[
         "simulate",
@@ -340,10 +366,13 @@ fn simulate_columns_and_output_file() {
         "--init",
         "phi=pi/8",
         "--out",
-        file.to_str().unwrap(),
+        dir.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("wrote 5 rows"), "{out}");
+    assert!(
+        out.ends_with(&format!("wrote 5 rows to {}", file.display())),
+        "{out}"
+    );
     let (header, rows) = csv(&std::fs::read_to_string(&file).unwrap());
     assert_eq!(
         header,
@@ -369,7 +398,7 @@ fn simulate_columns_and_output_file() {
     assert!((rows[0][4] - std::f64::consts::PI / 8.0).abs() < 1e-15);
     // phi'' = k theta with theta = 0 and phi' = 0 at rest: nothing moves.
     assert!(rows.iter().all(|r| r[1] == 0.0 && r[8] == 0.0));
-    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }
 
 #[test]
@@ -402,10 +431,6 @@ fn simulate_errors_name_the_setting() {
             vec!["--t-end", "-1"],
             "must be finite and after the start time",
         ),
-        (
-            vec!["--input", "phi''=1/(t - 1)"],
-            "step size underflow at t = 0.99",
-        ),
     ] {
         let mut a = vec!["simulate", beanie.as_str()];
         a.extend(args.iter().copied());
@@ -413,6 +438,10 @@ fn simulate_errors_name_the_setting() {
         assert_eq!(code, 2, "{args:?}: {out}");
         assert!(err.contains(expected), "{args:?}: {err}");
     }
+    // A solver failure is a run-time failure.
+    let (code, _, err) = routh(&["simulate", &beanie, "--input", "phi''=1/(t - 1)"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("step size underflow at t = 0.99"), "{err}");
     let (code, _, err) = routh(&["simulate", &chaplygin, "--init", "y'=1"]);
     assert_eq!(code, 2);
     assert!(
@@ -424,7 +453,6 @@ fn simulate_errors_name_the_setting() {
 #[test]
 fn curvature_writes_heat_maps_and_the_grid() {
     let dir = std::env::temp_dir().join(format!("routh-curv-{}", std::process::id()));
-    let stem = dir.join("swimmer");
     let path = model("three_link_swimmer");
     let (code, out, err) = routh(&[
         "curvature",
@@ -434,11 +462,20 @@ fn curvature_writes_heat_maps_and_the_grid() {
         "--gait",
         "0,0,0.3",
         "--out",
-        stem.to_str().unwrap(),
+        dir.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(
         out.contains("peak at (phi = 0.000000, beta = 0.000000): 2.666667e0"),
+        "{out}"
+    );
+    let stem = dir.join("three_link_swimmer_curvature");
+    let files: Vec<String> = ["png", "svg", "csv"]
+        .iter()
+        .map(|ext| stem.with_extension(ext).display().to_string())
+        .collect();
+    assert!(
+        out.ends_with(&format!("wrote {}", files.join(", "))),
         "{out}"
     );
     for ext in ["png", "svg", "csv"] {
@@ -463,7 +500,7 @@ fn curvature_writes_heat_maps_and_the_grid() {
         (vec!["--range-i", "1"], "not of the form LO:HI"),
         (vec!["--connection", "stokes"], "has no"),
     ] {
-        let mut a = vec!["curvature", path.as_str(), "--out", stem.to_str().unwrap()];
+        let mut a = vec!["curvature", path.as_str(), "--out", dir.to_str().unwrap()];
         a.extend(args.iter().copied());
         let (code, _, err) = routh(&a);
         assert_eq!(code, 2, "{args:?}");
@@ -608,17 +645,8 @@ fn reproduce_writes_every_chapter_with_its_numbers() {
 #[test]
 fn analysis_commands_run_on_every_bundled_model() {
     let dir = std::env::temp_dir().join(format!("routh-every-{}", std::process::id()));
-    let names = std::fs::read_dir(format!("{}/../../models", env!("CARGO_MANIFEST_DIR")))
-        .unwrap()
-        .filter_map(|e| {
-            let p = e.ok()?.path();
-            if p.extension()? != "model" {
-                return None;
-            }
-            Some(p.file_stem()?.to_str()?.to_string())
-        });
     let mut count = 0;
-    for name in names {
+    for name in bundled() {
         count += 1;
         let path = model(&name);
         // Every model's first shape coordinate is phi.
@@ -628,14 +656,13 @@ fn analysis_commands_run_on_every_bundled_model() {
         let (code, out, err) = routh(&["controllability", &path, "--depth", "3"]);
         assert_eq!(code, 0, "{name}: {err}");
         assert!(out.starts_with("controllability of"), "{name}: {out}");
-        let stem = dir.join(&name);
         let (code, out, err) = routh(&[
             "curvature",
             &path,
             "--grid",
             "11",
             "--out",
-            stem.to_str().unwrap(),
+            dir.to_str().unwrap(),
         ]);
         let two = [
             "stokes_car",
@@ -654,4 +681,421 @@ fn analysis_commands_run_on_every_bundled_model() {
     }
     assert_eq!(count, 12);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Runs `routh` with `args` in the directory `cwd`; returns (exit code,
+/// stdout, stderr).
+fn routh_in(cwd: &std::path::Path, args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_routh"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("runs the binary");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).trim_end().to_string(),
+        String::from_utf8_lossy(&out.stderr).trim_end().to_string(),
+    )
+}
+
+/// A fresh, empty scratch directory for one test.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("routh-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn exit_codes_tell_usage_and_model_errors_from_run_time_failures() {
+    // Documented in --help.
+    let (code, out, _) = routh(&["--help"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("Exit status: 0 success, 1 run-time failure"),
+        "{out}"
+    );
+    assert!(out.contains("2 usage or model-file error"), "{out}");
+    let swimmer = model("three_link_swimmer");
+    // Usage errors: clap's own (an unknown flag, a bad flag value) and
+    // routh's (a setting it cannot read).
+    for args in [
+        vec!["check", &swimmer, "--frobnicate"],
+        vec!["check", &swimmer, "--format", "xml"],
+        vec!["curvature", &swimmer, "--grid", "many"],
+        vec!["gait", &swimmer, "--circle", "0,0"],
+        vec!["controllability", &swimmer, "--param", "m"],
+    ] {
+        let (code, out, err) = routh(&args);
+        assert_eq!((code, out.as_str()), (2, ""), "{args:?}: {err}");
+    }
+    // Model-file errors: a missing file, a model that does not check.
+    let dir = scratch("codes");
+    let broken = dir.join("broken.model");
+    std::fs::write(
+        &broken,
+        "model broken\ngroup SO2(theta)\nlagrangian = 1/2*J*theta'^2\n",
+    )
+    .unwrap();
+    for args in [
+        vec!["derive", "no/such/file.model"],
+        vec!["simulate", "no/such/file.model"],
+        vec!["derive", broken.to_str().unwrap()],
+        vec!["controllability", broken.to_str().unwrap()],
+        vec!["gait", broken.to_str().unwrap(), "--sinusoid", "theta:1"],
+    ] {
+        let (code, _, err) = routh(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.starts_with("error: cannot read `no/such/file.model`")
+                || err.contains("broken.model:3:"),
+            "{args:?}: {err}"
+        );
+    }
+    // --out names a directory: a file there is a usage error, a directory
+    // that cannot be created a run-time failure.
+    let file = dir.join("file");
+    std::fs::write(&file, "").unwrap();
+    let beanie = model("beanie");
+    let (code, _, err) = routh(&["simulate", &beanie, "--out", file.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("is not a directory"), "{err}");
+    let under_file = file.join("sub");
+    for args in [
+        vec!["simulate", &beanie, "--out", under_file.to_str().unwrap()],
+        vec![
+            "curvature",
+            &swimmer,
+            "--grid",
+            "5",
+            "--out",
+            under_file.to_str().unwrap(),
+        ],
+        vec!["reproduce", "8", "--out", under_file.to_str().unwrap()],
+    ] {
+        let (code, _, err) = routh(&args);
+        assert_eq!(code, 1, "{args:?}: {err}");
+        assert!(err.starts_with("error: cannot create `"), "{args:?}: {err}");
+    }
+    // Run-time failures: the solver (in `simulate_errors_name_the_setting`),
+    // the reduction (in `derive_refuses_a_model_that_is_not_invariant`).
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn out_is_the_directory_files_are_written_into() {
+    let dir = scratch("out");
+    let swimmer = model("three_link_swimmer");
+    // Without --out, into the current directory, named after the model.
+    let (code, out, err) = routh_in(&dir, &["curvature", &swimmer, "--grid", "5"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.ends_with("wrote three_link_swimmer_curvature.png, three_link_swimmer_curvature.svg, three_link_swimmer_curvature.csv"),
+        "{out}"
+    );
+    let (code, out, err) = routh_in(&dir, &["gait", &swimmer, "--circle", "0,0,0.5", "--plot"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.ends_with("wrote three_link_swimmer_gait.png, three_link_swimmer_gait.svg"),
+        "{out}"
+    );
+    // With --out, into that directory (created), the CSV too.
+    let (code, out, err) = routh_in(
+        &dir,
+        &[
+            "gait", &swimmer, "--circle", "0,0,0.5", "--plot", "--out", "a/b",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.ends_with("wrote a/b/three_link_swimmer_gait.csv, a/b/three_link_swimmer_gait.png, a/b/three_link_swimmer_gait.svg"),
+        "{out}"
+    );
+    // A dot in --out is part of the directory's name.
+    let (code, out, err) = routh_in(
+        &dir,
+        &["curvature", &swimmer, "--grid", "5", "--out", "c.d"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(out.ends_with("wrote c.d/three_link_swimmer_curvature.png, c.d/three_link_swimmer_curvature.svg, c.d/three_link_swimmer_curvature.csv"), "{out}");
+    let mut written: Vec<String> = Vec::new();
+    let mut walk = vec![dir.clone()];
+    while let Some(d) = walk.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk.push(p);
+            } else {
+                assert!(
+                    std::fs::metadata(&p).unwrap().len() > 100,
+                    "{}",
+                    p.display()
+                );
+                written.push(p.strip_prefix(&dir).unwrap().display().to_string());
+            }
+        }
+    }
+    written.sort();
+    assert_eq!(
+        written,
+        [
+            "a/b/three_link_swimmer_gait.csv",
+            "a/b/three_link_swimmer_gait.png",
+            "a/b/three_link_swimmer_gait.svg",
+            "c.d/three_link_swimmer_curvature.csv",
+            "c.d/three_link_swimmer_curvature.png",
+            "c.d/three_link_swimmer_curvature.svg",
+            "three_link_swimmer_curvature.csv",
+            "three_link_swimmer_curvature.png",
+            "three_link_swimmer_curvature.svg",
+            "three_link_swimmer_gait.png",
+            "three_link_swimmer_gait.svg",
+        ]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn completions_for_every_shell() {
+    let (code, out, err) = routh(&["completions", "bash"]);
+    assert_eq!(code, 0, "{err}");
+    for sub in [
+        "simplify",
+        "diff",
+        "check",
+        "derive",
+        "codegen",
+        "simulate",
+        "curvature",
+        "gait",
+        "controllability",
+        "reproduce",
+        "completions",
+    ] {
+        assert!(out.contains(sub), "bash: no `{sub}`");
+    }
+    assert!(out.contains("complete -F _routh"), "{out}");
+    for shell in ["zsh", "fish", "elvish", "powershell"] {
+        let (code, out, err) = routh(&["completions", shell]);
+        assert_eq!(code, 0, "{shell}: {err}");
+        assert!(out.contains("controllability"), "{shell}");
+    }
+    let (code, _, _) = routh(&["completions", "tcsh"]);
+    assert_eq!(code, 2);
+}
+
+/// The JSON Schema `docs/schema/NAME.schema.json`, checked against the
+/// 2020-12 meta-schema, as a validator.
+fn schema(name: &str) -> jsonschema::Validator {
+    let path = format!(
+        "{}/../../docs/schema/{name}.schema.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let schema: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(
+        schema["$schema"], "https://json-schema.org/draft/2020-12/schema",
+        "{name}"
+    );
+    jsonschema::meta::validate(&schema).unwrap_or_else(|e| panic!("{name}: {e}"));
+    jsonschema::draft202012::new(&schema).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Runs a `--format json` command; checks that the document is versioned
+/// (`schema_version` first) and valid against `schema`; returns it.
+fn json_of(schema: &jsonschema::Validator, args: &[&str]) -> serde_json::Value {
+    let (code, out, err) = routh(args);
+    assert_eq!(code, 0, "{args:?}: {err}");
+    assert!(
+        out.starts_with("{\n  \"schema_version\": 1,\n"),
+        "{args:?}: {out}"
+    );
+    let doc: serde_json::Value =
+        serde_json::from_str(&out).unwrap_or_else(|e| panic!("{args:?}: {e}\n{out}"));
+    let errors: Vec<String> = schema
+        .iter_errors(&doc)
+        .map(|e| format!("{} at {}", e, e.instance_path()))
+        .collect();
+    assert!(errors.is_empty(), "{args:?}:\n{}", errors.join("\n"));
+    doc
+}
+
+#[test]
+fn json_documents_match_their_schemas_for_every_bundled_model() {
+    let [derive, check, curvature, gait, controllability] =
+        ["derive", "check", "curvature", "gait", "controllability"].map(schema);
+    let dir = scratch("json");
+    let out = dir.to_str().unwrap();
+    let two_shapes = [
+        "stokes_car",
+        "car_on_ice",
+        "kinematic_car",
+        "three_link_swimmer",
+    ];
+    let mut paths = Vec::new();
+    for name in bundled() {
+        let name = name.as_str();
+        let path = model(name);
+        let doc = json_of(&derive, &["derive", &path, "--format", "json"]);
+        assert_eq!(doc["model"], name);
+        json_of(&check, &["check", &path, "--format", "json"]);
+        let doc = json_of(
+            &controllability,
+            &["controllability", &path, "--depth", "3", "--format", "json"],
+        );
+        assert_eq!(doc["model"], name);
+        json_of(
+            &gait,
+            &["gait", &path, "--sinusoid", "phi:0.2", "--format", "json"],
+        );
+        if two_shapes.contains(&name) {
+            let doc = json_of(
+                &curvature,
+                &[
+                    "curvature",
+                    &path,
+                    "--grid",
+                    "9",
+                    "--out",
+                    out,
+                    "--format",
+                    "json",
+                ],
+            );
+            assert_eq!(doc["files"].as_array().unwrap().len(), 3, "{name}");
+        }
+        paths.push(path);
+    }
+    // All models at once; the other kinds of gait; a singular point.
+    let mut all = vec!["check", "--format", "json"];
+    all.extend(paths.iter().map(String::as_str));
+    let doc = json_of(&check, &all);
+    assert_eq!(doc["models"].as_array().unwrap().len(), paths.len());
+    let swimmer = model("three_link_swimmer");
+    let doc = json_of(
+        &gait,
+        &[
+            "gait",
+            &swimmer,
+            "--ellipse",
+            "0.1,0,0.5,0.3,0.2",
+            "--clockwise",
+            "--plot",
+            "--out",
+            out,
+            "--format",
+            "json",
+        ],
+    );
+    assert_eq!(doc["gait"]["direction"], "clockwise");
+    assert_eq!(doc["files"].as_array().unwrap().len(), 3);
+    let car = model("kinematic_car");
+    let doc = json_of(
+        &controllability,
+        &[
+            "controllability",
+            &car,
+            "--at",
+            "phi=1.5707963267948966",
+            "--format",
+            "json",
+        ],
+    );
+    assert_eq!(
+        doc["horizontal"][0]["tower"]["levels"][0]["point_rank"],
+        "singular"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn json_carries_the_text_numbers_in_full_precision() {
+    let swimmer = model("three_link_swimmer");
+    let (_, text, _) = routh(&[
+        "gait",
+        &swimmer,
+        "--circle",
+        "0,0,0.5",
+        "--omega",
+        "3.141592653589793",
+    ]);
+    let (code, out, err) = routh(&[
+        "gait",
+        &swimmer,
+        "--circle",
+        "0,0,0.5",
+        "--omega",
+        "3.141592653589793",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let net = doc["displacement"][0].as_f64().unwrap();
+    assert!(
+        text.contains(&format!("net g(T) - g(0) (spatial)          ({net:+.9e})")),
+        "{net} {text}"
+    );
+    assert_eq!(doc["period"], 2.0);
+    assert_eq!(doc["gait"]["omega"], std::f64::consts::PI);
+    let (_, out, _) = routh(&["check", &model("beanie"), "--format", "json"]);
+    let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let m = &doc["models"][0];
+    assert_eq!(m["parameters"][1]["name"], "l");
+    assert_eq!(m["parameters"][1]["value"], 0.5);
+    assert_eq!(m["drives"][0]["law"], serde_json::Value::Null);
+    let (_, out, _) = routh(&[
+        "controllability",
+        &model("kinematic_car"),
+        "--format",
+        "json",
+    ]);
+    let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let tower = &doc["horizontal"][0]["tower"];
+    assert_eq!(tower["verdict"]["result"], "yes");
+    assert_eq!(tower["verdict"]["depth"], 4);
+}
+
+/// A change to a JSON document.
+type Mutation = fn(&mut serde_json::Value);
+
+#[test]
+fn the_schemas_reject_what_routh_does_not_print() {
+    let gait = schema("gait");
+    let (_, out, _) = routh(&[
+        "gait",
+        &model("three_link_swimmer"),
+        "--circle",
+        "0,0,0.5",
+        "--format",
+        "json",
+    ]);
+    let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(gait.is_valid(&doc));
+    let mutations: [(&str, Mutation); 6] = [
+        ("a missing key", |d| {
+            d.as_object_mut().unwrap().remove("period");
+        }),
+        ("an extra key", |d| {
+            d["extra"] = 1.into();
+        }),
+        ("another version", |d| d["schema_version"] = 2.into()),
+        ("a number as a string", |d| d["period"] = "6.28".into()),
+        ("a null where a number must be", |d| {
+            d["displacement"][0] = serde_json::Value::Null
+        }),
+        ("an unknown gait", |d| d["gait"]["kind"] = "square".into()),
+    ];
+    for (what, mutate) in mutations {
+        let mut bad = doc.clone();
+        mutate(&mut bad);
+        assert!(!gait.is_valid(&bad), "{what} passed");
+    }
+    // The derive report: a matrix entry that is not an expression.
+    let derive = schema("derive");
+    let (_, out, _) = routh(&["derive", &model("beanie"), "--format", "json"]);
+    let mut doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(derive.is_valid(&doc));
+    doc["objects"]["locked_inertia"][0][0] = 1.into();
+    assert!(!derive.is_valid(&doc));
 }

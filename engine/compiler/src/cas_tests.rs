@@ -1,5 +1,5 @@
-use routh_cas::*;
 use crate::syntax::parse_expr;
+use routh_cas::*;
 
 /// The canonical text of an expression.
 fn simp(src: &str) -> String {
@@ -180,7 +180,7 @@ fn derivatives() {
     ];
     for (e, v, want) in cases {
         let id = parse(&mut cas, e);
-        let x = Symbol::new(v.trim_end_matches('\''), v.matches('\'').count() as u8);
+        let x: Symbol = v.parse().unwrap();
         let d = cas.diff(id, &x);
         let s = cas.simplify(d).unwrap();
         assert_eq!(cas.to_text(s), want, "d/d{v} {e}");

@@ -13,8 +13,8 @@ use proc_macro2::TokenStream;
 use quote::quote;
 
 use crate::codegen;
-use crate::compile::{check, compile_model, CompileError, Options};
 use crate::compile::Source;
+use crate::compile::{check, compile_model, CompileError, Options};
 use crate::diag::Diagnostics;
 
 /// The message of a panic caught in the macro (none is expected).
@@ -114,12 +114,10 @@ pub fn expand(req: &Request) -> Result<TokenStream, Vec<Problem>> {
                 "`Reduced` needs named fields, one per model parameter",
             ))
         }
-        Shape::NotAStruct => {
-            return Err(problem(
-                At::Struct,
-                "`Reduced` can only be derived for a struct whose fields are the model's parameters",
-            ))
-        }
+        Shape::NotAStruct => return Err(problem(
+            At::Struct,
+            "`Reduced` can only be derived for a struct whose fields are the model's parameters",
+        )),
     }
     if Path::new(file).is_absolute() {
         return Err(problem(

@@ -266,7 +266,12 @@ impl Interpreted {
         f.tape.eval_prepared(&[], regs, out);
     }
 
-    fn shape_matrix(&self, f: Option<&Function>, r: &DVector<f64>, rows: usize) -> Option<DMatrix<f64>> {
+    fn shape_matrix(
+        &self,
+        f: Option<&Function>,
+        r: &DVector<f64>,
+        rows: usize,
+    ) -> Option<DMatrix<f64>> {
         let cols = self.shape_dim;
         let v = self.call(f?, &[r.as_slice()], rows * cols);
         Some(DMatrix::from_row_slice(rows, cols, &v))
@@ -351,7 +356,11 @@ impl Reduced for Interpreted {
     }
 
     fn mechanical_connection(&self, r: &DVector<f64>) -> Option<DMatrix<f64>> {
-        self.shape_matrix(self.tapes.connection(Connection::Mechanical), r, self.group_dim)
+        self.shape_matrix(
+            self.tapes.connection(Connection::Mechanical),
+            r,
+            self.group_dim,
+        )
     }
 
     fn stokes_connection(&self, r: &DVector<f64>) -> Option<DMatrix<f64>> {
@@ -359,7 +368,11 @@ impl Reduced for Interpreted {
     }
 
     fn nonholonomic_connection(&self, r: &DVector<f64>) -> Option<DMatrix<f64>> {
-        self.shape_matrix(self.tapes.connection(Connection::Nonholonomic), r, self.group_dim)
+        self.shape_matrix(
+            self.tapes.connection(Connection::Nonholonomic),
+            r,
+            self.group_dim,
+        )
     }
 
     fn curvature(

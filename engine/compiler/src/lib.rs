@@ -43,5 +43,5 @@ pub mod syntax;
 #[cfg(test)]
 mod cas_tests;
 
-pub use compile::{compile, Compiled, CompileError, Goal, Source};
+pub use compile::{compile, CompileError, Compiled, Goal, Source};
 pub use interpret::Interpreted;

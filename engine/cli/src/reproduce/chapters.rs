@@ -9,14 +9,14 @@ use nalgebra::DVector;
 use super::data::{self, Case, CASES, CH3_FORCING, CH3_PHI_RATE, GAINS, RATIOS, TRACTIONS};
 use super::draw::{self, Drawing};
 use super::{csv, Block, Section};
-use routh_analysis::curvature::{self, GridOptions};
-use routh_analysis::gait::{self, Gait, GaitOptions};
-use routh_compiler::interpret::Interpreted;
 use crate::plot::{
     Contours, Curve, Figure, HeatMap, LinePlot, Panel, Ramp, Reference, Scale, Series, TimeLapse,
 };
-use routh_runtime::Reduced;
+use routh_analysis::curvature::{self, GridOptions};
+use routh_analysis::gait::{self, Gait, GaitOptions};
 use routh_analysis::simulate::{Simulation, Trajectory};
+use routh_compiler::interpret::Interpreted;
+use routh_runtime::Reduced;
 
 /// The chapters `routh reproduce` knows, with their titles.
 pub const CHAPTERS: [(u32, &str); 5] = [
@@ -421,7 +421,8 @@ fn chapter4(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
     )?);
     w.tick("chapter 4: heading");
     // The kinematic car's controllability.
-    let km = routh_compiler::model::load(models.join("kinematic_car.model")).map_err(|d| d.to_string())?;
+    let km = routh_compiler::model::load(models.join("kinematic_car.model"))
+        .map_err(|d| d.to_string())?;
     let report = routh_analysis::controllability::analyze(&km, &Default::default())
         .map_err(|e| format!("error: kinematic_car: {e}"))?
         .report();

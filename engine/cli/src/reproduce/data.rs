@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::DVector;
 
-use routh_compiler::interpret::Interpreted;
 use routh_analysis::simulate::command::load;
 use routh_analysis::simulate::{Method, Options, Simulation, Trajectory};
+use routh_compiler::interpret::Interpreted;
 
 /// Where the bundled model files are: `models/` under the current
 /// directory when it has them, else the source tree's.

@@ -291,7 +291,13 @@ impl Emitter<'_> {
     }
 
     /// A function of `(t, x, u)` returning a vector.
-    fn tx_vector(&self, name: &str, ret: TokenStream, f: &Function, what: &str) -> Result<TokenStream, CodegenError> {
+    fn tx_vector(
+        &self,
+        name: &str,
+        ret: TokenStream,
+        f: &Function,
+        what: &str,
+    ) -> Result<TokenStream, CodegenError> {
         let b = self.body(f)?;
         let (stmts, value) = (&b.stmts, self.vector(&b.outputs));
         let (fname, doc) = (Ident::new(name, Span::call_site()), doc(what));
@@ -306,7 +312,13 @@ impl Emitter<'_> {
     }
 
     /// A function of `(q, v)` returning a vector.
-    fn qv_vector(&self, name: &str, ret: TokenStream, f: &Function, what: &str) -> Result<TokenStream, CodegenError> {
+    fn qv_vector(
+        &self,
+        name: &str,
+        ret: TokenStream,
+        f: &Function,
+        what: &str,
+    ) -> Result<TokenStream, CodegenError> {
         let b = self.body(f)?;
         let (stmts, value) = (&b.stmts, self.vector(&b.outputs));
         let (fname, doc) = (Ident::new(name, Span::call_site()), doc(what));
@@ -323,13 +335,19 @@ impl Emitter<'_> {
     fn jacobian(&self, p: &Programs) -> Result<TokenStream, CodegenError> {
         let name = &self.model.name;
         let b = self.body(&p.jacobian)?;
-        let sets = p.jacobian_entries.iter().zip(&b.outputs).map(|(&(r, c), o)| {
-            let (r, c) = (int(r), int(c));
-            quote!(__j[(#r, #c)] = #o;)
-        });
+        let sets = p
+            .jacobian_entries
+            .iter()
+            .zip(&b.outputs)
+            .map(|(&(r, c), o)| {
+                let (r, c) = (int(r), int(c));
+                quote!(__j[(#r, #c)] = #o;)
+            });
         let (k, ns) = (self.krate, int(self.red.equations.state.len()));
         let stmts = &b.stmts;
-        let doc = doc(&format!("The Jacobian of the right-hand side of `{name}` with respect to the state."));
+        let doc = doc(&format!(
+            "The Jacobian of the right-hand side of `{name}` with respect to the state."
+        ));
         Ok(quote! {
             #[doc = #doc]
             #[inline]
@@ -355,7 +373,10 @@ impl Emitter<'_> {
             })
             .collect();
         let value = self.vector(&reads);
-        let doc = doc(&format!("The configuration coordinates of a state of `{}`.", self.model.name));
+        let doc = doc(&format!(
+            "The configuration coordinates of a state of `{}`.",
+            self.model.name
+        ));
         quote! {
             #[doc = #doc]
             #[inline]
@@ -366,7 +387,14 @@ impl Emitter<'_> {
     }
 
     /// A matrix over shape space, or `None`.
-    fn shape_function(&self, name: &str, what: &str, f: Option<&Function>, rows: usize, ret: TokenStream) -> Result<TokenStream, CodegenError> {
+    fn shape_function(
+        &self,
+        name: &str,
+        what: &str,
+        f: Option<&Function>,
+        rows: usize,
+        ret: TokenStream,
+    ) -> Result<TokenStream, CodegenError> {
         let model = &self.model.name;
         let fname = Ident::new(name, Span::call_site());
         let Some(f) = f else {
@@ -395,7 +423,10 @@ impl Emitter<'_> {
 
     fn curvature(&self, p: &Programs) -> Result<TokenStream, CodegenError> {
         let k = self.krate;
-        let (n, m) = (int(self.red.group.dim()), int(self.model.shape_coords.len()));
+        let (n, m) = (
+            int(self.red.group.dim()),
+            int(self.model.shape_coords.len()),
+        );
         let mut arms = Vec::new();
         for &connection in self.red.curvature.keys() {
             let variant = match connection {
@@ -417,7 +448,10 @@ impl Emitter<'_> {
                 arms.push(quote!((#variant, #j, #i) => self.curvature(__which, __r, #i, #j).map(|__c| -__c),));
             }
         }
-        let doc = doc(&format!("The curvature DA(∂_i, ∂_j) of a connection of `{}`, if the model has it.", self.model.name));
+        let doc = doc(&format!(
+            "The curvature DA(∂_i, ∂_j) of a connection of `{}`, if the model has it.",
+            self.model.name
+        ));
         Ok(quote! {
             #[doc = #doc]
             fn curvature(&self, __which: #k::Connection, __r: &Self::Shape, __i: usize, __j: usize) -> Option<Self::Algebra> {
@@ -446,7 +480,9 @@ impl Emitter<'_> {
                 }
             }
             None => {
-                let doc = doc(&format!("The energy of `{name}`: the model has no Lagrangian."));
+                let doc = doc(&format!(
+                    "The energy of `{name}`: the model has no Lagrangian."
+                ));
                 quote! {
                     #[doc = #doc]
                     fn energy(&self, __q: &Self::Coords, __v: &Self::Coords) -> Option<f64> {
@@ -474,7 +510,9 @@ impl Emitter<'_> {
                 }
             }
             None => {
-                let doc = doc(&format!("The spatial momentum of `{name}`: the model has no Lagrangian."));
+                let doc = doc(&format!(
+                    "The spatial momentum of `{name}`: the model has no Lagrangian."
+                ));
                 quote! {
                     #[doc = #doc]
                     fn spatial_momentum(&self, __q: &Self::Coords, __v: &Self::Coords) -> Option<Self::Algebra> {
@@ -487,7 +525,13 @@ impl Emitter<'_> {
 
     /// A struct with one named `f64` per symbol, and its conversions to and
     /// from the vector.
-    fn layout(&self, ty: &Ident, lty: &Ident, syms: &[Symbol], what: &str) -> Result<TokenStream, CodegenError> {
+    fn layout(
+        &self,
+        ty: &Ident,
+        lty: &Ident,
+        syms: &[Symbol],
+        what: &str,
+    ) -> Result<TokenStream, CodegenError> {
         let k = self.krate;
         let fields = syms.iter().map(sym_ident).collect::<Result<Vec<_>, _>>()?;
         let len = int(syms.len());
@@ -539,7 +583,12 @@ fn temp_prefix(model: &Model, red: &Reduction) -> String {
 /// The items of `model`'s generated code: the constants and parameter
 /// conversions of the struct, the state and input layouts, `Default` if
 /// asked for, and the implementation of `Reduced`.
-pub fn items(model: &Model, red: &Reduction, p: &Programs, opts: &Options) -> Result<TokenStream, CodegenError> {
+pub fn items(
+    model: &Model,
+    red: &Reduction,
+    p: &Programs,
+    opts: &Options,
+) -> Result<TokenStream, CodegenError> {
     let ty = ident(&opts.type_name)?;
     let k = &opts.krate;
     let mut params = Vec::new();
@@ -588,10 +637,34 @@ pub fn items(model: &Model, red: &Reduction, p: &Programs, opts: &Options) -> Re
         &format!("The reduced state of `{name}` at coordinates q moving with velocities v."),
     )?;
     let shape_fns = [
-        e.shape_function("locked_inertia", "The locked inertia I_loc", p.locked_inertia.as_ref(), n, quote!(Self::Inertia))?,
-        e.shape_function("mechanical_connection", "The mechanical connection A_mech", p.mechanical_connection.as_ref(), n, quote!(Self::Connection))?,
-        e.shape_function("stokes_connection", "The Stokes connection A_Stokes", p.stokes_connection.as_ref(), n, quote!(Self::Connection))?,
-        e.shape_function("nonholonomic_connection", "The nonholonomic connection", p.nonholonomic_connection.as_ref(), n, quote!(Self::Connection))?,
+        e.shape_function(
+            "locked_inertia",
+            "The locked inertia I_loc",
+            p.locked_inertia.as_ref(),
+            n,
+            quote!(Self::Inertia),
+        )?,
+        e.shape_function(
+            "mechanical_connection",
+            "The mechanical connection A_mech",
+            p.mechanical_connection.as_ref(),
+            n,
+            quote!(Self::Connection),
+        )?,
+        e.shape_function(
+            "stokes_connection",
+            "The Stokes connection A_Stokes",
+            p.stokes_connection.as_ref(),
+            n,
+            quote!(Self::Connection),
+        )?,
+        e.shape_function(
+            "nonholonomic_connection",
+            "The nonholonomic connection",
+            p.nonholonomic_connection.as_ref(),
+            n,
+            quote!(Self::Connection),
+        )?,
     ];
     let curvature = e.curvature(p)?;
     let energy = e.energy(p.energy.as_ref())?;
@@ -626,11 +699,24 @@ pub fn items(model: &Model, red: &Reduction, p: &Programs, opts: &Options) -> Re
     let defaults: Vec<TokenStream> = model.params.iter().map(|p| float(p.default)).collect();
     let group = model.group.name();
     let case = red.case.name();
-    let (ns, nu, nq) = (int(eq.state.len()), int(eq.inputs.len()), int(coord_names.len()));
+    let (ns, nu, nq) = (
+        int(eq.state.len()),
+        int(eq.inputs.len()),
+        int(coord_names.len()),
+    );
     let (ng, m) = (int(n), int(model.shape_coords.len()));
-    let (np, no, nk) = (int(model.params.len()), int(model.outputs.len()), int(model.constraints.len()));
+    let (np, no, nk) = (
+        int(model.params.len()),
+        int(model.outputs.len()),
+        int(model.constraints.len()),
+    );
     let rhs_ops = int(p.rhs_ops());
-    let state_layout = e.layout(&ty, &format_ident!("{}State", ty), &eq.state, "reduced state")?;
+    let state_layout = e.layout(
+        &ty,
+        &format_ident!("{}State", ty),
+        &eq.state,
+        "reduced state",
+    )?;
     let input_layout = e.layout(&ty, &format_ident!("{}Input", ty), &eq.inputs, "inputs")?;
     let pfields = model
         .params

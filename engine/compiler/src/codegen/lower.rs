@@ -24,7 +24,11 @@ pub(super) fn programs(model: &Model, red: &Reduction) -> Result<Programs, Codeg
         model,
         red,
         cas: red.cas.clone(),
-        params: model.params.iter().map(|p| Symbol::new(&p.name, 0)).collect(),
+        params: model
+            .params
+            .iter()
+            .map(|p| Symbol::new(&p.name, 0))
+            .collect(),
         ops: Vec::new(),
     };
     let xi = g.xi_intermediates();
@@ -38,9 +42,12 @@ pub(super) fn programs(model: &Model, red: &Reduction) -> Result<Programs, Codeg
     let locked_inertia = g.shape_function("locked_inertia", red.locked_inertia.as_ref())?;
     let mechanical_connection =
         g.shape_function("mechanical_connection", red.mechanical_connection.as_ref())?;
-    let stokes_connection = g.shape_function("stokes_connection", red.stokes_connection.as_ref())?;
-    let nonholonomic_connection =
-        g.shape_function("nonholonomic_connection", red.nonholonomic_connection.as_ref())?;
+    let stokes_connection =
+        g.shape_function("stokes_connection", red.stokes_connection.as_ref())?;
+    let nonholonomic_connection = g.shape_function(
+        "nonholonomic_connection",
+        red.nonholonomic_connection.as_ref(),
+    )?;
     let curvature = g.curvature()?;
     let energy = g.energy()?;
     let spatial_momentum = match &red.spatial_momentum {
@@ -612,4 +619,3 @@ fn has_denominator(cas: &Cas, e: ExprId) -> bool {
         _ => false,
     }
 }
-

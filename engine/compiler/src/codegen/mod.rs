@@ -219,7 +219,6 @@ pub fn type_name(model: &str) -> String {
         .collect()
 }
 
-
 /// A Rust identifier for a model name (raw for keywords).
 fn ident(name: &str) -> Result<Ident, CodegenError> {
     const RESERVED: &[&str] = &["self", "Self", "super", "crate", "_"];
@@ -239,4 +238,3 @@ fn ident(name: &str) -> Result<Ident, CodegenError> {
 fn sym_ident(s: &Symbol) -> Result<Ident, CodegenError> {
     ident(&rust_symbol(s))
 }
-

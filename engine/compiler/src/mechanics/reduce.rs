@@ -409,10 +409,6 @@ fn block(m: &Matrix, rows: std::ops::Range<usize>, cols: std::ops::Range<usize>)
     Matrix::new(rows.len(), cols.len(), data)
 }
 
-fn column(m: &Matrix, j: usize) -> Vec<ExprId> {
-    (0..m.rows()).map(|i| m.get(i, j)).collect()
-}
-
 fn mat_vec(cas: &mut Cas, m: &Matrix, v: &[ExprId]) -> Vec<ExprId> {
     (0..m.rows())
         .map(|i| {
@@ -439,111 +435,146 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
 /// print the objects (code generation, the interpreter); [`Reduction::text`]
 /// then prints canonical forms.
 pub fn reduce_unpresented(model: &Model) -> Result<Reduction, ReduceError> {
-    // The reduction works in a copy of the model's workspace: the model's
-    // expressions keep their ids and their normal forms are already known.
-    let mut cas = model.cas.clone();
-    let tr = |_: &mut Cas, e: ExprId| e;
-    let group = Group::new(&mut cas, model.group, &model.group_coords)?;
-    let n = group.dim();
-    let xi: Vec<Symbol> = model
-        .group_coords
-        .iter()
-        .map(|c| Symbol::new(&fresh(model, format!("xi_{c}")), 0))
-        .collect();
-    let r = model.shape_symbols(0);
-    let rdot = model.shape_symbols(1);
-    let mut to_body = Vec::new();
-    for (c, x) in model.group_coords.iter().zip(&xi) {
-        let q = cas.symbol(Symbol::new(c, 0));
-        let v = cas.symbol(Symbol::new(c, 1));
-        let z = cas.zero();
-        let xs = cas.symbol(x.clone());
-        to_body.push((q, z));
-        to_body.push((v, xs));
-    }
-    let mut cx = Ctx {
-        model,
-        cas,
-        group,
-        to_body,
-        xi: xi.clone(),
-        rdot: rdot.clone(),
-        r: r.clone(),
-        body: Default::default(),
+    let mut cx = Ctx::new(model)?;
+    let constraints: Vec<ExprId> = model.constraints.iter().map(|c| c.expr).collect();
+    cx.check_invariance(&constraints)?;
+    let mut red = Reduction::empty(&cx);
+    let inertia_inv = match model.lagrangian {
+        Some(l) => Some(kinetic(&mut cx, &mut red, l)?),
+        None => None,
     };
-    let lagrangian = model.lagrangian.map(|e| tr(&mut cx.cas, e));
-    let rayleigh = model.rayleigh.map(|e| tr(&mut cx.cas, e));
-    let constraints: Vec<ExprId> = model
-        .constraints
-        .iter()
-        .map(|c| tr(&mut cx.cas, c.expr))
-        .collect();
-
-    // Invariance.
-    if let Some(l) = lagrangian {
-        cx.invariance(l, "the Lagrangian")?;
+    if let Some(rf) = model.rayleigh {
+        dissipation(&mut cx, &mut red, rf)?;
     }
-    if let Some(rf) = rayleigh {
-        cx.invariance(rf, "the Rayleigh function")?;
-    }
-    for (i, &c) in constraints.iter().enumerate() {
-        cx.invariance(c, &format!("constraint {}", i + 1))?;
-    }
-    let vars: Vec<Symbol> = xi.iter().chain(&rdot).cloned().collect();
-
-    // Kinetic part.
-    let mut red = Reduction {
-        cas: Cas::new(),
-        shown: Default::default(),
-        group: cx.group.clone(),
-        xi: xi.clone(),
-        momenta: Vec::new(),
-        invariant_lagrangian: lagrangian.map(|_| true),
-        invariant_rayleigh: rayleigh.map(|_| true),
-        invariant_constraints: (!constraints.is_empty()).then_some(true),
-        case: Case::Unconstrained,
-        reduced_lagrangian: None,
-        locked_inertia: None,
-        coupling: None,
-        shape_metric: None,
-        reduced_shape_metric: None,
-        potential: None,
-        mechanical_connection: None,
-        body_momentum: None,
-        spatial_momentum: None,
-        reduced_rayleigh: None,
-        viscosity_tensor: None,
-        viscous_coupling: None,
-        stokes_connection: None,
-        reynolds_tensor: None,
-        reynolds_eigenvalues: None,
-        body_force: None,
-        constraint_group_form: None,
-        constraint_shape_form: None,
-        constraint_basis: None,
-        nonholonomic_connection: None,
-        momentum_inverse: None,
-        curvature: BTreeMap::new(),
-        xi_body: Vec::new(),
-        momentum_rhs: Vec::new(),
-        shape_accelerations: Vec::new(),
-        equations: Equations {
-            state: Vec::new(),
-            inputs: Vec::new(),
-            rhs: Vec::new(),
-            xi: Vec::new(),
-            staged: Vec::new(),
-        },
+    let kinematic = match constraints.is_empty() {
+        true => None,
+        false => constrained(&mut cx, &mut red, &constraints)?,
     };
-    let m_dim = r.len();
-    let mut inertia_inv = None;
-    if let Some(l) = lagrangian {
-        let lr = cx.at_identity(l)?;
-        let (h, rest) = cx.quadratic(lr, &vars, "the Lagrangian")?;
-        let i_loc = block(&h, 0..n, 0..n);
-        let b = block(&h, 0..n, n..n + m_dim);
-        let ms = block(&h, n..n + m_dim, n..n + m_dim);
-        let inv = match i_loc.inverse(&mut cx.cas) {
+    curvatures(&mut cx, &mut red, inertia_inv.as_ref())?;
+    red.equations = equations(&mut cx, &mut red, inertia_inv, kinematic)?;
+    red.group = cx.group;
+    red.cas = cx.cas;
+    Ok(red)
+}
+
+impl<'m> Ctx<'m> {
+    /// The context of `model`'s reduction, in a copy of the model's
+    /// workspace (the model's expressions keep their ids and their normal
+    /// forms are already known).
+    fn new(model: &'m Model) -> Result<Ctx<'m>, ReduceError> {
+        let mut cas = model.cas.clone();
+        let group = Group::new(&mut cas, model.group, &model.group_coords)?;
+        let xi: Vec<Symbol> = model
+            .group_coords
+            .iter()
+            .map(|c| Symbol::new(&fresh(model, format!("xi_{c}")), 0))
+            .collect();
+        let mut to_body = Vec::new();
+        for (c, x) in model.group_coords.iter().zip(&xi) {
+            let q = cas.symbol(Symbol::new(c, 0));
+            let v = cas.symbol(Symbol::new(c, 1));
+            let z = cas.zero();
+            let xs = cas.symbol(x.clone());
+            to_body.push((q, z));
+            to_body.push((v, xs));
+        }
+        Ok(Ctx {
+            model,
+            cas,
+            group,
+            to_body,
+            xi,
+            rdot: model.shape_symbols(1),
+            r: model.shape_symbols(0),
+            body: Default::default(),
+        })
+    }
+
+    /// The body and shape velocities, the variables of the quadratic forms.
+    fn vars(&self) -> Vec<Symbol> {
+        self.xi.iter().chain(&self.rdot).cloned().collect()
+    }
+
+    /// G-invariance of the Lagrangian, the Rayleigh function and each
+    /// constraint (a model that breaks the symmetry is refused).
+    fn check_invariance(&mut self, constraints: &[ExprId]) -> Result<(), ReduceError> {
+        if let Some(l) = self.model.lagrangian {
+            self.invariance(l, "the Lagrangian")?;
+        }
+        if let Some(rf) = self.model.rayleigh {
+            self.invariance(rf, "the Rayleigh function")?;
+        }
+        for (i, &c) in constraints.iter().enumerate() {
+            self.invariance(c, &format!("constraint {}", i + 1))?;
+        }
+        Ok(())
+    }
+}
+
+impl Reduction {
+    /// The reduction of `cx`'s model before any object is derived: the
+    /// invariance verdicts (the checks passed) and nothing else.
+    fn empty(cx: &Ctx<'_>) -> Reduction {
+        let model = cx.model;
+        Reduction {
+            cas: Cas::new(),
+            shown: Default::default(),
+            group: cx.group.clone(),
+            xi: cx.xi.clone(),
+            momenta: Vec::new(),
+            invariant_lagrangian: model.lagrangian.map(|_| true),
+            invariant_rayleigh: model.rayleigh.map(|_| true),
+            invariant_constraints: (!model.constraints.is_empty()).then_some(true),
+            case: Case::Unconstrained,
+            reduced_lagrangian: None,
+            locked_inertia: None,
+            coupling: None,
+            shape_metric: None,
+            reduced_shape_metric: None,
+            potential: None,
+            mechanical_connection: None,
+            body_momentum: None,
+            spatial_momentum: None,
+            reduced_rayleigh: None,
+            viscosity_tensor: None,
+            viscous_coupling: None,
+            stokes_connection: None,
+            reynolds_tensor: None,
+            reynolds_eigenvalues: None,
+            body_force: None,
+            constraint_group_form: None,
+            constraint_shape_form: None,
+            constraint_basis: None,
+            nonholonomic_connection: None,
+            momentum_inverse: None,
+            curvature: BTreeMap::new(),
+            xi_body: Vec::new(),
+            momentum_rhs: Vec::new(),
+            shape_accelerations: Vec::new(),
+            equations: Equations {
+                state: Vec::new(),
+                inputs: Vec::new(),
+                rhs: Vec::new(),
+                xi: Vec::new(),
+                staged: Vec::new(),
+            },
+        }
+    }
+}
+
+/// The kinetic objects of a Lagrangian `l`: the reduced Lagrangian, `I_loc`,
+/// `B`, the shape metrics, `A_mech`, the potential and the momenta; returns
+/// `I_loc⁻¹`.
+fn kinetic(cx: &mut Ctx<'_>, red: &mut Reduction, l: ExprId) -> Result<Matrix, ReduceError> {
+    let (model, n, m_dim, vars) = (cx.model, cx.group.dim(), cx.r.len(), cx.vars());
+    let (xi, rdot) = (cx.xi.clone(), cx.rdot.clone());
+    let lr = cx.at_identity(l)?;
+    let (h, rest) = cx.quadratic(lr, &vars, "the Lagrangian")?;
+    let i_loc = block(&h, 0..n, 0..n);
+    let b = block(&h, 0..n, n..n + m_dim);
+    let ms = block(&h, n..n + m_dim, n..n + m_dim);
+    let inv =
+        match i_loc.inverse(&mut cx.cas) {
             Ok(i) => i,
             Err(CasError::Singular) => return fail(
                 "the locked inertia tensor is singular: some group direction carries no inertia",
@@ -551,230 +582,269 @@ pub fn reduce_unpresented(model: &Model) -> Result<Reduction, ReduceError> {
             ),
             Err(e) => return Err(e.into()),
         };
-        let a = inv.mul(&mut cx.cas, &b)?;
-        // m − Bᵀ A = (d m − Bᵀ adj B) / d with d = det I and adj = d I⁻¹:
-        // the numerator is a trigonometric polynomial (a cheap canonical
-        // form), and each entry is cancelled once.
-        let d = i_loc.det(&mut cx.cas)?;
-        let adj = inv.scale(&mut cx.cas, d)?;
-        let mut rsm_data = Vec::with_capacity(m_dim * m_dim);
-        for i in 0..m_dim {
-            for j in 0..m_dim {
-                let mut terms = vec![cx.cas.mul2(d, ms.get(i, j))];
-                for k in 0..n {
-                    for l in 0..n {
-                        let p = cx.cas.mul(&[b.get(k, i), adj.get(k, l), b.get(l, j)]);
-                        terms.push(cx.cas.neg(p));
-                    }
+    let a = inv.mul(&mut cx.cas, &b)?;
+    // m − Bᵀ A = (d m − Bᵀ adj B) / d with d = det I and adj = d I⁻¹:
+    // the numerator is a trigonometric polynomial (a cheap canonical
+    // form), and each entry is cancelled once.
+    let d = i_loc.det(&mut cx.cas)?;
+    let adj = inv.scale(&mut cx.cas, d)?;
+    let mut rsm_data = Vec::with_capacity(m_dim * m_dim);
+    for i in 0..m_dim {
+        for j in 0..m_dim {
+            let mut terms = vec![cx.cas.mul2(d, ms.get(i, j))];
+            for k in 0..n {
+                for l in 0..n {
+                    let p = cx.cas.mul(&[b.get(k, i), adj.get(k, l), b.get(l, j)]);
+                    terms.push(cx.cas.neg(p));
                 }
-                let num = cx.cas.add(&terms);
-                let num = cx.simp(num)?;
-                let e = cx.cas.div(num, d);
-                rsm_data.push(cx.simp(e)?);
             }
+            let num = cx.cas.add(&terms);
+            let num = cx.simp(num)?;
+            let e = cx.cas.div(num, d);
+            rsm_data.push(cx.simp(e)?);
         }
-        let rsm = Matrix::new(m_dim, m_dim, rsm_data);
-        let xs: Vec<ExprId> = xi.iter().map(|s| cx.cas.symbol(s.clone())).collect();
-        let rds: Vec<ExprId> = rdot.iter().map(|s| cx.cas.symbol(s.clone())).collect();
-        let ix = mat_vec(&mut cx.cas, &i_loc, &xs);
-        let br = mat_vec(&mut cx.cas, &b, &rds);
-        let mut p = Vec::with_capacity(n);
-        for (a1, b1) in ix.iter().zip(&br) {
-            let s = cx.cas.add2(*a1, *b1);
-            p.push(cx.simp(s)?);
-        }
-        // Spatial momentum J_a = Σ_i ∂L/∂q̇_i (e_a)_Q^i.
-        let mut j = Vec::with_capacity(n);
-        for a_idx in 0..n {
-            let mut t = Vec::new();
-            for (i, c) in model.group_coords.iter().enumerate() {
-                let d = cx.cas.diff(l, &Symbol::new(c, 1));
-                t.push(cx.cas.mul2(d, cx.group.generator.get(i, a_idx)));
-            }
-            let s = cx.cas.add(&t);
-            j.push(cx.simp(s)?);
-        }
-        let minus = cx.cas.int(-1);
-        let v = cx.cas.mul2(minus, rest);
-        red.potential = Some(cx.simp(v)?);
-        red.reduced_lagrangian = Some(lr);
-        red.locked_inertia = Some(i_loc);
-        red.coupling = Some(b);
-        red.shape_metric = Some(ms);
-        red.reduced_shape_metric = Some(rsm);
-        red.mechanical_connection = Some(a);
-        red.body_momentum = Some(p);
-        red.spatial_momentum = Some(j);
-        inertia_inv = Some(inv);
     }
-
-    // Dissipation.
-    let mut v_hess_inv = None;
-    if let Some(rf) = rayleigh {
-        let rr = cx.at_identity(rf)?;
-        let (h, rest) = cx.quadratic(rr, &vars, "the Rayleigh function")?;
-        if !cx.is_zero(rest)? {
-            let t = cx.cas.to_text(rest);
-            return fail(
-                format!("the Rayleigh function has a part without velocities: `{t}`"),
-                Some("a Rayleigh function is a quadratic form in the velocities"),
-            );
-        }
-        let vh = block(&h, 0..n, 0..n);
-        let c = block(&h, 0..n, n..n + m_dim);
-        let mut f = Vec::with_capacity(n);
-        for x in &xi {
-            let d = cx.cas.diff(rr, x);
-            let nd = cx.cas.neg(d);
-            f.push(cx.simp(nd)?);
-        }
-        let det = vh.det(&mut cx.cas)?;
-        if !cx.is_zero(det)? {
-            let inv = vh.inverse(&mut cx.cas)?;
-            red.stokes_connection = Some(inv.mul(&mut cx.cas, &c)?);
-            if let Some(i_loc) = &red.locked_inertia {
-                let rt = i_loc.mul(&mut cx.cas, &inv)?;
-                red.reynolds_eigenvalues = Some(eigenvalues(&mut cx, &rt)?);
-                red.reynolds_tensor = Some(rt);
-            }
-            v_hess_inv = Some(inv);
-        }
-        red.viscosity_tensor = Some(neg(&mut cx.cas, &vh)?);
-        red.viscous_coupling = Some(c);
-        red.reduced_rayleigh = Some(rr);
-        red.body_force = Some(f);
+    let rsm = Matrix::new(m_dim, m_dim, rsm_data);
+    let xs: Vec<ExprId> = xi.iter().map(|s| cx.cas.symbol(s.clone())).collect();
+    let rds: Vec<ExprId> = rdot.iter().map(|s| cx.cas.symbol(s.clone())).collect();
+    let ix = mat_vec(&mut cx.cas, &i_loc, &xs);
+    let br = mat_vec(&mut cx.cas, &b, &rds);
+    let mut p = Vec::with_capacity(n);
+    for (a1, b1) in ix.iter().zip(&br) {
+        let s = cx.cas.add2(*a1, *b1);
+        p.push(cx.simp(s)?);
     }
+    // Spatial momentum J_a = Σ_i ∂L/∂q̇_i (e_a)_Q^i.
+    let mut j = Vec::with_capacity(n);
+    for a_idx in 0..n {
+        let mut t = Vec::new();
+        for (i, c) in model.group_coords.iter().enumerate() {
+            let d = cx.cas.diff(l, &Symbol::new(c, 1));
+            t.push(cx.cas.mul2(d, cx.group.generator.get(i, a_idx)));
+        }
+        let s = cx.cas.add(&t);
+        j.push(cx.simp(s)?);
+    }
+    let minus = cx.cas.int(-1);
+    let v = cx.cas.mul2(minus, rest);
+    red.potential = Some(cx.simp(v)?);
+    red.reduced_lagrangian = Some(lr);
+    red.locked_inertia = Some(i_loc);
+    red.coupling = Some(b);
+    red.shape_metric = Some(ms);
+    red.reduced_shape_metric = Some(rsm);
+    red.mechanical_connection = Some(a);
+    red.body_momentum = Some(p);
+    red.spatial_momentum = Some(j);
+    Ok(inv)
+}
 
-    // Constraints.
+/// The dissipative objects of a Rayleigh function `rf`: the reduced
+/// Rayleigh function, `V_loc`, `C`, `A_Stokes`, the Reynolds tensor and the
+/// body force (`A_Stokes` where `V_hess` is invertible).
+fn dissipation(cx: &mut Ctx<'_>, red: &mut Reduction, rf: ExprId) -> Result<(), ReduceError> {
+    let (n, m_dim, vars, xi) = (cx.group.dim(), cx.r.len(), cx.vars(), cx.xi.clone());
+    let rr = cx.at_identity(rf)?;
+    let (h, rest) = cx.quadratic(rr, &vars, "the Rayleigh function")?;
+    if !cx.is_zero(rest)? {
+        let t = cx.cas.to_text(rest);
+        return fail(
+            format!("the Rayleigh function has a part without velocities: `{t}`"),
+            Some("a Rayleigh function is a quadratic form in the velocities"),
+        );
+    }
+    let vh = block(&h, 0..n, 0..n);
+    let c = block(&h, 0..n, n..n + m_dim);
+    let mut f = Vec::with_capacity(n);
+    for x in &xi {
+        let d = cx.cas.diff(rr, x);
+        let nd = cx.cas.neg(d);
+        f.push(cx.simp(nd)?);
+    }
+    let det = vh.det(&mut cx.cas)?;
+    if !cx.is_zero(det)? {
+        let inv = vh.inverse(&mut cx.cas)?;
+        red.stokes_connection = Some(inv.mul(&mut cx.cas, &c)?);
+        if let Some(i_loc) = &red.locked_inertia {
+            let rt = i_loc.mul(&mut cx.cas, &inv)?;
+            red.reynolds_eigenvalues = Some(eigenvalues(cx, &rt)?);
+            red.reynolds_tensor = Some(rt);
+        }
+    }
+    red.viscosity_tensor = Some(neg(&mut cx.cas, &vh)?);
+    red.viscous_coupling = Some(c);
+    red.reduced_rayleigh = Some(rr);
+    red.body_force = Some(f);
+    Ok(())
+}
+
+/// The constrained objects of non-empty `constraints`: the body one-forms,
+/// the case of Table 1, and the kinematic connection (returned) or the
+/// constrained fiber's basis, `A_nh` and `Ĩ⁻¹`.
+fn constrained(
+    cx: &mut Ctx<'_>,
+    red: &mut Reduction,
+    constraints: &[ExprId],
+) -> Result<Option<Matrix>, ReduceError> {
+    let (wg, wr) = body_one_forms(cx, constraints)?;
+    let (k, n) = (constraints.len(), cx.group.dim());
+    let rank = wg.rank(&mut cx.cas)?;
+    if rank < k {
+        return fail(
+            "the constraints are dependent at the identity (or restrict the shape velocities alone)",
+            Some("drop the redundant constraint; shape velocities are inputs and cannot be constrained"),
+        );
+    }
     let mut kinematic: Option<Matrix> = None;
-    if !constraints.is_empty() {
-        let k = constraints.len();
-        let mut wg = Vec::with_capacity(k * n);
-        let mut wr = Vec::with_capacity(k * m_dim);
-        for &c in &constraints {
-            let cb = cx.at_identity(c)?;
-            let Some((coef, rest)) = cx.cas.linear_coefficients(cb, &vars)? else {
-                return fail("a constraint is not linear in the body velocities", None);
-            };
-            if !cx.is_zero(rest)? {
-                return fail(
-                    "a constraint is not homogeneous in the body velocities",
-                    None,
-                );
-            }
-            wg.extend_from_slice(&coef[..n]);
-            wr.extend_from_slice(&coef[n..]);
-        }
-        let wg = Matrix::new(k, n, wg);
-        let wr = Matrix::new(k, m_dim, wr);
-        let rank = wg.rank(&mut cx.cas)?;
-        if rank < k {
+    if rank == n {
+        let inv = wg.inverse(&mut cx.cas)?;
+        kinematic = Some(inv.mul(&mut cx.cas, &wr)?);
+        red.case = Case::PurelyKinematic;
+    } else {
+        constrained_fiber(cx, red, &wg, &wr)?;
+    }
+    red.constraint_group_form = Some(wg);
+    red.constraint_shape_form = Some(wr);
+    if let Some(kin) = &kinematic {
+        red.nonholonomic_connection = Some(kin.clone());
+    }
+    Ok(kinematic)
+}
+
+/// The constraints at the identity as body one-forms `ω_g ξ + ω_r ṙ`:
+/// `(ω_g, ω_r)`, one row per constraint.
+fn body_one_forms(
+    cx: &mut Ctx<'_>,
+    constraints: &[ExprId],
+) -> Result<(Matrix, Matrix), ReduceError> {
+    let (n, m_dim, vars) = (cx.group.dim(), cx.r.len(), cx.vars());
+    let k = constraints.len();
+    let mut wg = Vec::with_capacity(k * n);
+    let mut wr = Vec::with_capacity(k * m_dim);
+    for &c in constraints {
+        let cb = cx.at_identity(c)?;
+        let Some((coef, rest)) = cx.cas.linear_coefficients(cb, &vars)? else {
+            return fail("a constraint is not linear in the body velocities", None);
+        };
+        if !cx.is_zero(rest)? {
             return fail(
-                "the constraints are dependent at the identity (or restrict the shape velocities alone)",
-                Some("drop the redundant constraint; shape velocities are inputs and cannot be constrained"),
+                "a constraint is not homogeneous in the body velocities",
+                None,
             );
         }
-        if rank == n {
-            let inv = wg.inverse(&mut cx.cas)?;
-            kinematic = Some(inv.mul(&mut cx.cas, &wr)?);
-            red.case = Case::PurelyKinematic;
-        } else {
-            let Some(i_loc) = red.locked_inertia.clone() else {
-                return fail(
-                    "constraints that leave the group motion free need a Lagrangian",
-                    Some("without inertia only constraints that determine ξ (purely kinematic) are supported"),
-                );
-            };
-            let basis = wg.nullspace(&mut cx.cas)?;
-            let s = basis.len();
-            let mut fdata = vec![cx.cas.zero(); n * s];
-            for (a, v) in basis.iter().enumerate() {
-                for i in 0..n {
-                    fdata[i * s + a] = v.get(i, 0);
-                }
-            }
-            let fmat = Matrix::new(n, s, fdata);
-            let ft_i = fmat.transpose().mul(&mut cx.cas, &i_loc)?;
-            let b = red.coupling.clone().expect("a Lagrangian gives B");
-            let ft_b = fmat.transpose().mul(&mut cx.cas, &b)?;
-            // M = [ω_g; Fᵀ I], ξ = M⁻¹([−ω_r; −Fᵀ B] ṙ + [0; 1] p).
-            let mut mrows = Vec::new();
-            for i in 0..k {
-                mrows.push((0..n).map(|j| wg.get(i, j)).collect::<Vec<_>>());
-            }
-            for i in 0..s {
-                mrows.push((0..n).map(|j| ft_i.get(i, j)).collect::<Vec<_>>());
-            }
-            let mm = Matrix::from_rows(mrows);
-            let minv = mm.inverse(&mut cx.cas)?;
-            let mut rrows = Vec::new();
-            for i in 0..k {
-                rrows.push((0..m_dim).map(|j| wr.get(i, j)).collect::<Vec<_>>());
-            }
-            for i in 0..s {
-                rrows.push((0..m_dim).map(|j| ft_b.get(i, j)).collect::<Vec<_>>());
-            }
-            let a_nh = minv.mul(&mut cx.cas, &Matrix::from_rows(rrows))?;
-            let mut prow = vec![vec![cx.cas.zero(); s]; n];
-            let one = cx.cas.one();
-            for a in 0..s {
-                prow[k + a][a] = one;
-            }
-            let inv_t = minv.mul(&mut cx.cas, &Matrix::from_rows(prow))?;
-            // Table 1: horizontal symmetries when ω_g A_mech = ω_r.
-            let a_mech = red
-                .mechanical_connection
-                .clone()
-                .expect("a Lagrangian gives A");
-            let wa = wg.mul(&mut cx.cas, &a_mech)?;
-            let mut horizontal = true;
-            for (x, y) in wa.entries().to_vec().iter().zip(wr.entries().to_vec()) {
-                let d = cx.cas.sub(*x, y);
-                if !cx.is_zero(d)? {
-                    horizontal = false;
-                    break;
-                }
-            }
-            red.case = if horizontal {
-                Case::HorizontalSymmetries
-            } else {
-                Case::GeneralPrincipalBundle
-            };
-            red.constraint_basis = Some(fmat);
-            red.nonholonomic_connection = Some(a_nh);
-            red.momentum_inverse = Some(inv_t);
-        }
-        red.constraint_group_form = Some(wg);
-        red.constraint_shape_form = Some(wr);
-        if let Some(kin) = &kinematic {
-            red.nonholonomic_connection = Some(kin.clone());
+        wg.extend_from_slice(&coef[..n]);
+        wr.extend_from_slice(&coef[n..]);
+    }
+    Ok((Matrix::new(k, n, wg), Matrix::new(k, m_dim, wr)))
+}
+
+/// Constraints that leave part of the group motion free: the basis `F` of
+/// the constrained fiber (the nullspace of `ω_g`), `A_nh` and `Ĩ⁻¹` from
+/// `ξ = M⁻¹([−ω_r; −Fᵀ B] ṙ + [0; 1] p)` with `M = [ω_g; Fᵀ I]`, and the
+/// case of Table 1.
+fn constrained_fiber(
+    cx: &mut Ctx<'_>,
+    red: &mut Reduction,
+    wg: &Matrix,
+    wr: &Matrix,
+) -> Result<(), ReduceError> {
+    let (k, n, m_dim) = (wg.rows(), cx.group.dim(), cx.r.len());
+    let Some(i_loc) = red.locked_inertia.clone() else {
+        return fail(
+            "constraints that leave the group motion free need a Lagrangian",
+            Some("without inertia only constraints that determine ξ (purely kinematic) are supported"),
+        );
+    };
+    let basis = wg.nullspace(&mut cx.cas)?;
+    let s = basis.len();
+    let mut fdata = vec![cx.cas.zero(); n * s];
+    for (a, v) in basis.iter().enumerate() {
+        for i in 0..n {
+            fdata[i * s + a] = v.get(i, 0);
         }
     }
+    let fmat = Matrix::new(n, s, fdata);
+    let ft_i = fmat.transpose().mul(&mut cx.cas, &i_loc)?;
+    let b = red.coupling.clone().expect("a Lagrangian gives B");
+    let ft_b = fmat.transpose().mul(&mut cx.cas, &b)?;
+    // M = [ω_g; Fᵀ I], ξ = M⁻¹([−ω_r; −Fᵀ B] ṙ + [0; 1] p).
+    let mut mrows = Vec::new();
+    for i in 0..k {
+        mrows.push((0..n).map(|j| wg.get(i, j)).collect::<Vec<_>>());
+    }
+    for i in 0..s {
+        mrows.push((0..n).map(|j| ft_i.get(i, j)).collect::<Vec<_>>());
+    }
+    let mm = Matrix::from_rows(mrows);
+    let minv = mm.inverse(&mut cx.cas)?;
+    let mut rrows = Vec::new();
+    for i in 0..k {
+        rrows.push((0..m_dim).map(|j| wr.get(i, j)).collect::<Vec<_>>());
+    }
+    for i in 0..s {
+        rrows.push((0..m_dim).map(|j| ft_b.get(i, j)).collect::<Vec<_>>());
+    }
+    let a_nh = minv.mul(&mut cx.cas, &Matrix::from_rows(rrows))?;
+    let mut prow = vec![vec![cx.cas.zero(); s]; n];
+    let one = cx.cas.one();
+    for a in 0..s {
+        prow[k + a][a] = one;
+    }
+    let inv_t = minv.mul(&mut cx.cas, &Matrix::from_rows(prow))?;
+    // Table 1: horizontal symmetries when ω_g A_mech = ω_r.
+    let a_mech = red
+        .mechanical_connection
+        .clone()
+        .expect("a Lagrangian gives A");
+    let wa = wg.mul(&mut cx.cas, &a_mech)?;
+    let mut horizontal = true;
+    for (x, y) in wa.entries().to_vec().iter().zip(wr.entries().to_vec()) {
+        let d = cx.cas.sub(*x, y);
+        if !cx.is_zero(d)? {
+            horizontal = false;
+            break;
+        }
+    }
+    red.case = if horizontal {
+        Case::HorizontalSymmetries
+    } else {
+        Case::GeneralPrincipalBundle
+    };
+    red.constraint_basis = Some(fmat);
+    red.nonholonomic_connection = Some(a_nh);
+    red.momentum_inverse = Some(inv_t);
+    Ok(())
+}
 
-    // Curvatures.
+/// `DA` of every connection present, with two shape coordinates or more.
+fn curvatures(
+    cx: &mut Ctx<'_>,
+    red: &mut Reduction,
+    inertia_inv: Option<&Matrix>,
+) -> Result<(), ReduceError> {
+    let m_dim = cx.r.len();
     let conns = [
         (Connection::Mechanical, red.mechanical_connection.clone()),
         (Connection::Stokes, red.stokes_connection.clone()),
-        (Connection::Nonholonomic, red.nonholonomic_connection.clone()),
+        (
+            Connection::Nonholonomic,
+            red.nonholonomic_connection.clone(),
+        ),
     ];
     for (name, conn) in conns {
         if let Some(a) = conn {
             if m_dim >= 2 {
-                let c = match (name, &red.locked_inertia, &inertia_inv, &red.coupling) {
+                let c = match (name, &red.locked_inertia, inertia_inv, &red.coupling) {
                     (Connection::Mechanical, Some(i), Some(inv), Some(b)) => {
-                        mechanical_curvature(&mut cx, i, inv, b, &a)?
+                        mechanical_curvature(cx, i, inv, b, &a)?
                     }
-                    _ => curvature(&mut cx, &a)?,
+                    _ => curvature(cx, &a)?,
                 };
                 red.curvature.insert(name, c);
             }
         }
     }
-
-    red.equations = equations(&mut cx, &mut red, inertia_inv, v_hess_inv, kinematic)?;
-    red.group = cx.group;
-    red.cas = cx.cas;
-    Ok(red)
+    Ok(())
 }
 
 impl Reduction {
@@ -976,8 +1046,8 @@ fn mechanical_curvature(
                 let e = cx.cas.add(&t);
                 w.push(cx.simp(e)?);
             }
-            let pi = column(&p, i);
-            let pj = column(&p, j);
+            let pi = p.column_entries(i);
+            let pj = p.column_entries(j);
             let br = cx.group.bracket(&mut cx.cas, &pi, &pj);
             let mut da = Vec::with_capacity(n);
             for k in 0..n {
@@ -1000,8 +1070,8 @@ fn curvature(cx: &mut Ctx<'_>, a: &Matrix) -> Result<Curvature, ReduceError> {
     let mut out = Vec::new();
     for i in 0..m {
         for j in i + 1..m {
-            let ai = column(a, i);
-            let aj = column(a, j);
+            let ai = a.column_entries(i);
+            let aj = a.column_entries(j);
             let br = cx.group.bracket(&mut cx.cas, &ai, &aj);
             let ri = cx.r[i].clone();
             let rj = cx.r[j].clone();
@@ -1167,29 +1237,28 @@ fn torque_accelerations(
     Ok(tidx.into_iter().zip(acc).collect())
 }
 
-fn equations(
-    cx: &mut Ctx<'_>,
-    red: &mut Reduction,
-    inertia_inv: Option<Matrix>,
-    v_hess_inv: Option<Matrix>,
-    kinematic: Option<Matrix>,
-) -> Result<Equations, ReduceError> {
+/// What the drives make of the shape: the free inputs, the value of each
+/// velocity-driven `r'`, the rate of each shape coordinate, the shape
+/// velocities in the state (with their rates where known), and the torques.
+struct Drives {
+    inputs: Vec<Symbol>,
+    /// `r' → value` for velocity drives.
+    rdot_value: Vec<(ExprId, ExprId)>,
+    /// `ṙ` of each shape coordinate.
+    shape_rhs: Vec<ExprId>,
+    /// Shape velocities in the state, with their rates (torque-driven ones
+    /// are filled in from the shape equation).
+    second: Vec<(usize, Symbol, Option<ExprId>)>,
+    /// The torque of each torque-driven coordinate.
+    torque: Vec<(usize, ExprId)>,
+}
+
+/// Inputs and shape velocity expressions of `cx`'s model's drives.
+fn drives(cx: &mut Ctx<'_>) -> Drives {
     let model = cx.model;
-    let n = cx.group.dim();
-    let m_dim = cx.r.len();
-    let _ = v_hess_inv;
-    // Inputs and shape velocity expressions.
-    let mut state: Vec<Symbol> = model
-        .group_coords
-        .iter()
-        .map(|c| Symbol::new(c, 0))
-        .collect();
     let mut inputs = Vec::new();
-    // What replaces r' (velocity drives) and what r'' is (acceleration).
     let mut rdot_value: Vec<(ExprId, ExprId)> = Vec::new();
     let mut shape_rhs: Vec<ExprId> = Vec::new();
-    // Shape velocities in the state, with their rates (torque-driven ones
-    // are filled in from the shape equation below).
     let mut second: Vec<(usize, Symbol, Option<ExprId>)> = Vec::new();
     let mut torque: Vec<(usize, ExprId)> = Vec::new();
     for (i, d) in model.drives.iter().enumerate() {
@@ -1236,91 +1305,172 @@ fn equations(
             }
         }
     }
+    Drives {
+        inputs,
+        rdot_value,
+        shape_rhs,
+        second,
+        torque,
+    }
+}
+
+/// The nonholonomic momentum equation (thesis Eq. 126): one momentum per
+/// direction of the constrained fiber, `ξ = −A_nh ṙ + Ĩ⁻¹ p`, and
+/// `ṗ_α = ⟨μ, [ξ, f_α] + (∂f_α/∂r) ṙ⟩ + ⟨F, f_α⟩` with `μ = ∂l/∂ξ`.
+fn nonholonomic_motion(
+    cx: &mut Ctx<'_>,
+    red: &Reduction,
+    a_nh: &Matrix,
+    inv_t: &Matrix,
+    xs: &[ExprId],
+    rds: &[ExprId],
+) -> Motion {
+    let (model, n) = (cx.model, cx.group.dim());
+    let s = inv_t.cols();
+    let momenta: Vec<Symbol> = (1..=s)
+        .map(|a| Symbol::new(&fresh(model, format!("p_{a}")), 0))
+        .collect();
+    let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
+    let ar = mat_vec(&mut cx.cas, a_nh, rds);
+    let ip = mat_vec(&mut cx.cas, inv_t, &ps);
+    let xi_e: Vec<ExprId> = ar
+        .iter()
+        .zip(&ip)
+        .map(|(&a, &b)| {
+            let na = cx.cas.neg(a);
+            cx.cas.add2(na, b)
+        })
+        .collect();
+    // ṗ_α = ⟨μ, [ξ, f_α] + (∂f_α/∂r) ṙ⟩ + ⟨F, f_α⟩ with μ = ∂l/∂ξ.
+    let mu = red
+        .body_momentum
+        .clone()
+        .expect("constraints with a Lagrangian");
+    let fmat = red.constraint_basis.clone().expect("a basis");
+    let mut pd = Vec::with_capacity(s);
+    for a in 0..s {
+        let f = fmat.column_entries(a);
+        let br = cx.group.bracket(&mut cx.cas, xs, &f);
+        let mut terms = Vec::new();
+        for k in 0..n {
+            let mut dfk = Vec::new();
+            for (j, rj) in cx.r.clone().iter().enumerate() {
+                let d = cx.cas.diff(f[k], rj);
+                dfk.push(cx.cas.mul2(d, rds[j]));
+            }
+            let dsum = cx.cas.add(&dfk);
+            let w = cx.cas.add2(br[k], dsum);
+            terms.push(cx.cas.mul2(mu[k], w));
+            if let Some(force) = &red.body_force {
+                terms.push(cx.cas.mul2(force[k], f[k]));
+            }
+        }
+        pd.push(cx.cas.add(&terms));
+    }
+    (momenta, xi_e, pd)
+}
+
+/// Unconstrained motion with a Lagrangian: `ξ = −A_mech ṙ + I_loc⁻¹ p` and
+/// `ṗ = ad*_ξ p + F`.
+fn mechanical_motion(
+    cx: &mut Ctx<'_>,
+    red: &Reduction,
+    a: &Matrix,
+    inv: &Matrix,
+    xs: &[ExprId],
+    rds: &[ExprId],
+) -> Motion {
+    let model = cx.model;
+    let momenta: Vec<Symbol> = model
+        .group_coords
+        .iter()
+        .map(|c| Symbol::new(&fresh(model, format!("p_{c}")), 0))
+        .collect();
+    let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
+    let ar = mat_vec(&mut cx.cas, a, rds);
+    let ip = mat_vec(&mut cx.cas, inv, &ps);
+    let xi_e: Vec<ExprId> = ar
+        .iter()
+        .zip(&ip)
+        .map(|(&a, &b)| {
+            let na = cx.cas.neg(a);
+            cx.cas.add2(na, b)
+        })
+        .collect();
+    let ad = cx.group.ad_star(&mut cx.cas, xs, &ps);
+    let pd: Vec<ExprId> = match &red.body_force {
+        Some(f) => ad.iter().zip(f).map(|(&a, &b)| cx.cas.add2(a, b)).collect(),
+        None => ad,
+    };
+    (momenta, xi_e, pd)
+}
+
+/// The momenta, `ξ` and `ṗ` (in momenta, shape and shape velocities).
+type Motion = (Vec<Symbol>, Vec<ExprId>, Vec<ExprId>);
+
+/// `ξ` and `ṗ` in terms of `(p, r, ṙ)`: through the kinematic connection,
+/// the nonholonomic momentum equation, the mechanical connection and the
+/// momentum, or the Stokes connection, whichever governs the model.
+fn body_motion(
+    cx: &mut Ctx<'_>,
+    red: &Reduction,
+    inertia_inv: Option<&Matrix>,
+    kinematic: Option<&Matrix>,
+    xs: &[ExprId],
+    rds: &[ExprId],
+) -> Result<Motion, ReduceError> {
+    if let Some(kin) = kinematic {
+        let v = mat_vec(&mut cx.cas, kin, rds);
+        return Ok((
+            Vec::new(),
+            v.into_iter().map(|e| cx.cas.neg(e)).collect(),
+            Vec::new(),
+        ));
+    }
+    if let (Some(a_nh), Some(inv_t)) = (&red.nonholonomic_connection, &red.momentum_inverse) {
+        return Ok(nonholonomic_motion(cx, red, a_nh, inv_t, xs, rds));
+    }
+    if let (Some(a), Some(inv)) = (&red.mechanical_connection, inertia_inv) {
+        return Ok(mechanical_motion(cx, red, a, inv, xs, rds));
+    }
+    if let Some(a_st) = &red.stokes_connection {
+        let v = mat_vec(&mut cx.cas, a_st, rds);
+        return Ok((
+            Vec::new(),
+            v.into_iter().map(|e| cx.cas.neg(e)).collect(),
+            Vec::new(),
+        ));
+    }
+    fail(
+        "the model's group motion is not determined: it has no Lagrangian and its viscosity tensor is singular",
+        Some("add a Lagrangian, or dissipation in every group direction"),
+    )
+}
+
+fn equations(
+    cx: &mut Ctx<'_>,
+    red: &mut Reduction,
+    inertia_inv: Option<Matrix>,
+    kinematic: Option<Matrix>,
+) -> Result<Equations, ReduceError> {
+    let model = cx.model;
+    let m_dim = cx.r.len();
+    let mut state: Vec<Symbol> = model
+        .group_coords
+        .iter()
+        .map(|c| Symbol::new(c, 0))
+        .collect();
+    let Drives {
+        inputs,
+        rdot_value,
+        shape_rhs,
+        mut second,
+        torque,
+    } = drives(cx);
     let xs: Vec<ExprId> = cx.xi.clone().iter().map(|s| cx.sym(s)).collect();
     let rds: Vec<ExprId> = cx.rdot.clone().iter().map(|s| cx.sym(s)).collect();
-    // ξ and ṗ in terms of (p, r, ṙ).
-    let mut momenta: Vec<Symbol> = Vec::new();
-    let (xi_expr, pdot): (Vec<ExprId>, Vec<ExprId>) = if let Some(kin) = &kinematic {
-        let v = mat_vec(&mut cx.cas, kin, &rds);
-        (v.into_iter().map(|e| cx.cas.neg(e)).collect(), Vec::new())
-    } else if let (Some(a_nh), Some(inv_t)) = (
-        red.nonholonomic_connection.clone(),
-        red.momentum_inverse.clone(),
-    ) {
-        let s = inv_t.cols();
-        momenta = (1..=s)
-            .map(|a| Symbol::new(&fresh(model, format!("p_{a}")), 0))
-            .collect();
-        let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
-        let ar = mat_vec(&mut cx.cas, &a_nh, &rds);
-        let ip = mat_vec(&mut cx.cas, &inv_t, &ps);
-        let xi_e: Vec<ExprId> = ar
-            .iter()
-            .zip(&ip)
-            .map(|(&a, &b)| {
-                let na = cx.cas.neg(a);
-                cx.cas.add2(na, b)
-            })
-            .collect();
-        // ṗ_α = ⟨μ, [ξ, f_α] + (∂f_α/∂r) ṙ⟩ + ⟨F, f_α⟩ with μ = ∂l/∂ξ.
-        let mu = red
-            .body_momentum
-            .clone()
-            .expect("constraints with a Lagrangian");
-        let fmat = red.constraint_basis.clone().expect("a basis");
-        let mut pd = Vec::with_capacity(s);
-        for a in 0..s {
-            let f = column(&fmat, a);
-            let br = cx.group.bracket(&mut cx.cas, &xs, &f);
-            let mut terms = Vec::new();
-            for k in 0..n {
-                let mut dfk = Vec::new();
-                for (j, rj) in cx.r.clone().iter().enumerate() {
-                    let d = cx.cas.diff(f[k], rj);
-                    dfk.push(cx.cas.mul2(d, rds[j]));
-                }
-                let dsum = cx.cas.add(&dfk);
-                let w = cx.cas.add2(br[k], dsum);
-                terms.push(cx.cas.mul2(mu[k], w));
-                if let Some(force) = &red.body_force {
-                    terms.push(cx.cas.mul2(force[k], f[k]));
-                }
-            }
-            pd.push(cx.cas.add(&terms));
-        }
-        (xi_e, pd)
-    } else if let (Some(a), Some(inv)) = (red.mechanical_connection.clone(), inertia_inv.clone()) {
-        momenta = model
-            .group_coords
-            .iter()
-            .map(|c| Symbol::new(&fresh(model, format!("p_{c}")), 0))
-            .collect();
-        let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
-        let ar = mat_vec(&mut cx.cas, &a, &rds);
-        let ip = mat_vec(&mut cx.cas, &inv, &ps);
-        let xi_e: Vec<ExprId> = ar
-            .iter()
-            .zip(&ip)
-            .map(|(&a, &b)| {
-                let na = cx.cas.neg(a);
-                cx.cas.add2(na, b)
-            })
-            .collect();
-        let ad = cx.group.ad_star(&mut cx.cas, &xs, &ps);
-        let pd: Vec<ExprId> = match &red.body_force {
-            Some(f) => ad.iter().zip(f).map(|(&a, &b)| cx.cas.add2(a, b)).collect(),
-            None => ad,
-        };
-        (xi_e, pd)
-    } else if let Some(a_st) = red.stokes_connection.clone() {
-        let v = mat_vec(&mut cx.cas, &a_st, &rds);
-        (v.into_iter().map(|e| cx.cas.neg(e)).collect(), Vec::new())
-    } else {
-        return fail(
-            "the model's group motion is not determined: it has no Lagrangian and its viscosity tensor is singular",
-            Some("add a Lagrangian, or dissipation in every group direction"),
-        );
-    };
+    let (momenta, xi_expr, pdot) =
+        body_motion(cx, red, inertia_inv.as_ref(), kinematic.as_ref(), &xs, &rds)?;
     // Substitute ξ into ṗ.
     let xi_map: Vec<(ExprId, ExprId)> = xs.iter().copied().zip(xi_expr.iter().copied()).collect();
     let pdot_xi = pdot.clone();

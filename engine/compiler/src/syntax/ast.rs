@@ -146,11 +146,10 @@ fn primary(file: SourceId, p: Pair<'_, Rule>) -> Expr {
     let kind = match p.as_rule() {
         Rule::number => ExprKind::Number(p.as_str().to_string()),
         Rule::ident => {
-            let text = p.as_str();
-            let name = text.trim_end_matches('\'');
+            let (name, primes) = crate::cas::Symbol::split_primes(p.as_str());
             ExprKind::Ident {
                 name: name.to_string(),
-                primes: text.len() - name.len(),
+                primes,
             }
         }
         Rule::call => {
