@@ -17,7 +17,7 @@
 use proc_macro::TokenStream;
 use proc_macro2::Span;
 use quote::ToTokens;
-use routh_compiler::derive::{expand, At, Field, Request, Shape, INTERNAL_ERROR};
+use routh_compiler::derive::{expand, At, Field, Request, Shape, INTERNAL_ERROR, UNKNOWN_OPTION};
 use syn::{ext::IdentExt, spanned::Spanned, Data, DeriveInput, Error, Fields, LitStr, Meta};
 
 /// Implements `routh::Reduced` for a parameter struct from a model file.
@@ -46,9 +46,10 @@ fn attrs(input: &DeriveInput) -> syn::Result<(Option<(String, Span)>, bool)> {
                 return Err(Error::new(a.span(), "only one `#[model = …]` is allowed"));
             }
         } else if a.path().is_ident("reduced") {
-            a.parse_nested_meta(|m| match m.path.is_ident("default") {
-                true => Ok(default = true),
-                false => Err(m.error("unknown `reduced` option (the one option is `default`)")),
+            a.parse_nested_meta(|m| {
+                let ok = m.path.is_ident("default");
+                ok.then(|| default = true)
+                    .ok_or_else(|| m.error(UNKNOWN_OPTION))
             })?;
         }
     }

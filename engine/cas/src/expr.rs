@@ -13,7 +13,7 @@
 //! order of construction, like terms and like powers are combined, and exact
 //! rational constants are folded.
 //! Construction never expands products or applies identities; that is the job
-//! of the normal form in [`crate::cas::normal`].
+//! of the normal form in [`crate::normal`].
 
 use rustc_hash::FxHashMap as HashMap;
 use std::cmp::Ordering;

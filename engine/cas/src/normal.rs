@@ -21,7 +21,7 @@
 //! Then every expression of the class is a rational function in independent
 //! variables — symbols, `π`, and one `t` per angle — and its normal form is
 //! `N / D` with `gcd(N, D) = 1` (an exact multivariate gcd, see
-//! [`crate::cas::poly`]) and `D` primitive with a positive leading coefficient.
+//! [`crate::poly`]) and `D` primitive with a positive leading coefficient.
 //! That form is unique, so two expressions that are equal as functions have
 //! the same normal form, and an expression is zero exactly when `N` is the
 //! zero polynomial.

@@ -27,7 +27,7 @@ pub type Var = u32;
 /// Limits that keep expansions from exhausting memory or time.
 ///
 /// Besides per-operation limits, a budget counts the term operations of a
-/// whole computation (one [`crate::cas::Cas::simplify`], say), so no input
+/// whole computation (one [`crate::Cas::simplify`], say), so no input
 /// can keep the core busy for minutes.
 #[derive(Clone, Debug)]
 pub struct Budget {

@@ -183,7 +183,7 @@ fn half_angle_rewrite_matches_the_product_formula() {
         let mut expected = Poly::zero();
         for (j, pj) in a.coeffs_in(t).into_iter().enumerate() {
             let j = j as u32;
-            let h = if j % 2 == 0 {
+            let h = if j.is_multiple_of(2) {
                 sin_sq
                     .pow(j / 2, &b)
                     .unwrap()

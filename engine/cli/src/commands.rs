@@ -13,14 +13,7 @@ use routh_runtime::{Connection, Reduced};
 
 /// A connection by its command-line name.
 pub fn connection(name: &str) -> Result<Connection, String> {
-    match name {
-        "mechanical" | "mech" => Ok(Connection::Mechanical),
-        "stokes" => Ok(Connection::Stokes),
-        "nonholonomic" | "kinematic" | "nh" => Ok(Connection::Nonholonomic),
-        other => Err(format!(
-            "error: unknown connection `{other}` (the connections: mechanical, stokes, nonholonomic)"
-        )),
-    }
+    name.parse().map_err(|e| format!("error: {e}"))
 }
 
 /// A model file with `--param` settings applied.

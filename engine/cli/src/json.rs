@@ -495,9 +495,11 @@ mod tests {
             Json::Arr(vec![Json::Num(1.0), Json::Num(f64::NAN)]),
         )]);
         let err = render(&doc).unwrap_err();
+        assert_eq!(err.code(), 1);
         assert!(
-            err.contains("the value at `/a~1b/1` is not finite"),
-            "{err}"
+            err.message()
+                .contains("the value at `/a~1b/1` is not finite"),
+            "{err:?}"
         );
         // Where the layout has null for "undefined", it is written so.
         let doc = Json::document(vec![key("x", num_or_null(f64::INFINITY))]);

@@ -12,7 +12,9 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
 use routh_compiler::cas::{print::rust_symbol, Cas, CasError, ExprId, Symbol};
+use routh_compiler::codegen::CodegenError;
 use routh_compiler::syntax::parse_expr;
+use routh_compiler::{CompileError, Compiled, Goal, Source};
 
 /// routh: a compiler for geometric mechanics.
 #[derive(Parser)]
@@ -20,7 +22,7 @@ use routh_compiler::syntax::parse_expr;
     name = "routh",
     version,
     about,
-    after_help = "Exit status: 0 success, 1 run-time failure (reduction, solver, verification, writing a file), 2 usage or model-file error."
+    after_help = "Exit status:\n  0  success\n  1  run-time failure (reduction, solver, verification, writing a file)\n  2  usage or model-file error"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -378,24 +380,21 @@ fn format_rust(tokens: &proc_macro2::TokenStream) -> String {
 }
 
 fn parse_var(s: &str) -> Result<Symbol, String> {
-    let name = s.trim().trim_end_matches('\'');
-    let primes = s.trim().len() - name.len();
-    let valid = name
-        .chars()
-        .next()
-        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-    if !valid || name == "pi" || primes > 8 {
-        return Err(format!(
-            "`{s}` is not a variable name (write e.g. `x`, `theta` or `x'`)"
-        ));
-    }
-    Ok(Symbol::new(name, primes as u8))
+    s.parse()
+        .map_err(|e: routh_compiler::cas::ParseSymbolError| e.to_string())
 }
 
 /// A model file, checked.
 fn load(path: &Path) -> Result<routh_compiler::model::Model, Failure> {
-    routh_compiler::model::load(path).map_err(|d| Failure::Model(d.to_string()))
+    routh_compiler::compile::check(Source::File(path)).map_err(|e| Failure::Model(e.to_string()))
+}
+
+/// The pipeline on a model file, up to `goal`.
+fn compile(path: &Path, goal: Goal) -> Result<Compiled, CompileError> {
+    routh_compiler::compile(
+        Source::File(path),
+        &routh_compiler::compile::Options { goal },
+    )
 }
 
 /// The name files written for a model are derived from: the model file's
@@ -459,9 +458,11 @@ fn run(cli: Cli) -> Result<String, Failure> {
             verify,
             format,
         } => {
-            let m = load(&model)?;
-            let mut red = routh_compiler::mechanics::reduce(&m)
-                .map_err(|e| Failure::Runtime(e.to_string()))?;
+            let c = compile(&model, Goal::Report).map_err(|e| match e {
+                CompileError::Model(d) => Failure::Model(d.to_string()),
+                e => Failure::Runtime(e.to_string()),
+            })?;
+            let (m, mut red) = (c.model, c.reduction);
             let mut out = match format {
                 ReportFormat::Text => routh_compiler::mechanics::report::text(&m, &red),
                 ReportFormat::Latex => routh_compiler::mechanics::report::latex(&m, &red),
@@ -486,19 +487,27 @@ fn run(cli: Cli) -> Result<String, Failure> {
             default,
             ops,
         } => {
-            let m = load(&model)?;
+            // Errors past checking name the file, as the derive does.
+            let failure = |e: CompileError| match e {
+                CompileError::Model(d) => Failure::Model(d.to_string()),
+                // The --type given, or a name of the model.
+                CompileError::Codegen(CodegenError::Name(..)) => {
+                    Failure::Usage(format!("error: {}: {e}", model.display()))
+                }
+                e => Failure::Runtime(format!("error: {}: {e}", model.display())),
+            };
+            let c = compile(&model, Goal::Code).map_err(failure)?;
+            let m = &c.model;
             let mut opts = routh_compiler::codegen::Options::new(
                 &type_name.unwrap_or_else(|| routh_compiler::codegen::type_name(&m.name)),
             );
             opts.default = default;
-            let g = routh_compiler::codegen::generate_model(&m, &opts).map_err(|e| {
-                let message = format!("error: {}: {e}", m.file);
-                match e {
-                    // The --type given, or the model's name.
-                    routh_compiler::codegen::CodegenError::Name(..) => Failure::Usage(message),
-                    _ => Failure::Runtime(message),
-                }
-            })?;
+            let g = routh_compiler::codegen::Generated {
+                tokens: c
+                    .emit(&opts)
+                    .map_err(|e| failure(CompileError::Codegen(e)))?,
+                programs: c.programs.clone().expect("the code goal lowers"),
+            };
             if ops {
                 let rows: Vec<String> = g
                     .programs
@@ -693,9 +702,9 @@ fn run(cli: Cli) -> Result<String, Failure> {
             let mut checked = Vec::new();
             let mut errors = Vec::new();
             for path in &models {
-                match routh_compiler::model::load(path) {
+                match routh_compiler::compile::check(Source::File(path)) {
                     Ok(m) => checked.push(m),
-                    Err(d) => errors.push(d.to_string()),
+                    Err(e) => errors.push(e.to_string()),
                 }
             }
             if !errors.is_empty() {

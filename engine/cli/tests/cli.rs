@@ -712,10 +712,10 @@ fn exit_codes_tell_usage_and_model_errors_from_run_time_failures() {
     let (code, out, _) = routh(&["--help"]);
     assert_eq!(code, 0);
     assert!(
-        out.contains("Exit status: 0 success, 1 run-time failure"),
+        out.contains("Exit status:\n  0  success\n  1  run-time failure"),
         "{out}"
     );
-    assert!(out.contains("2 usage or model-file error"), "{out}");
+    assert!(out.contains("  2  usage or model-file error"), "{out}");
     let swimmer = model("three_link_swimmer");
     // Usage errors: clap's own (an unknown flag, a bad flag value) and
     // routh's (a setting it cannot read).

@@ -21,6 +21,9 @@ use crate::diag::Diagnostics;
 pub const INTERNAL_ERROR: &str =
     "internal error in routh's code generation (please report it with the model file)";
 
+/// The message of a `#[reduced(…)]` option other than `default`.
+pub const UNKNOWN_OPTION: &str = "unknown `reduced` option (the one option is `default`)";
+
 /// One field of the struct the macro is applied to.
 #[derive(Clone, Debug)]
 pub struct Field {

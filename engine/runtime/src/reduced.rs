@@ -128,13 +128,18 @@ impl core::fmt::Display for Connection {
 impl core::str::FromStr for Connection {
     type Err = String;
 
-    /// `mechanical`, `stokes` or `nonholonomic` (the names of
-    /// [`Connection::name`]).
+    /// A connection's name ([`Connection::name`]) or a short form: `mech`,
+    /// `nh`, and `kinematic` for the nonholonomic connection of a model
+    /// whose constraints determine ξ.
     fn from_str(s: &str) -> Result<Connection, String> {
-        Connection::ALL
-            .into_iter()
-            .find(|c| c.name() == s)
-            .ok_or_else(|| format!("no connection `{s}` (mechanical, stokes or nonholonomic)"))
+        match s {
+            "mechanical" | "mech" => Ok(Connection::Mechanical),
+            "stokes" => Ok(Connection::Stokes),
+            "nonholonomic" | "kinematic" | "nh" => Ok(Connection::Nonholonomic),
+            other => Err(format!(
+                "unknown connection `{other}` (the connections: mechanical, stokes, nonholonomic)"
+            )),
+        }
     }
 }
 

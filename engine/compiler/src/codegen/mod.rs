@@ -6,7 +6,7 @@
 //! and cosine from one `sin_cos`, shared denominators divided once, integer
 //! powers as multiplications; the right-hand side computes the body velocity
 //! `ξ` first and the rates from it, as one would by hand, and its Jacobian
-//! is differentiated symbolically through `ξ` by the chain rule). [`emit`]
+//! is differentiated symbolically through `ξ` by the chain rule). [`emit()`]
 //! prints them as the implementation of the trait for a parameter struct
 //! (what `#[derive(Reduced)]` expands to, and what `routh codegen` prints);
 //! the interpreter runs the same programs on tapes.
@@ -46,7 +46,7 @@ pub enum CodegenError {
     Name(String, &'static str),
 }
 
-/// Options of [`emit`].
+/// Options of [`emit()`].
 #[derive(Clone, Debug)]
 pub struct Options {
     /// The struct the trait is implemented for.
@@ -190,7 +190,7 @@ pub fn emit(
 }
 
 /// Generates the code of `model` from its reduction: [`lower`], then
-/// [`emit`].
+/// [`emit()`].
 pub fn generate(model: &Model, red: &Reduction, opts: &Options) -> Result<Generated, CodegenError> {
     let programs = lower(model, red)?;
     let tokens = emit(model, red, &programs, opts)?;

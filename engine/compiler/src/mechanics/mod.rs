@@ -1,5 +1,5 @@
 //! Geometric mechanics: groups as data ([`group`]) and the reduction of a
-//! checked model to every object of THEORY.md ([`reduce`]).
+//! checked model to every object of docs/theory.md ([`reduce()`]).
 
 pub mod group;
 pub mod reduce;

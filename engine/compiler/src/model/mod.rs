@@ -1,7 +1,7 @@
 //! Models: what a model file declares, checked and lowered to CAS
 //! expressions.
 //!
-//! [`load`] reads a file (following `extends`), parses it, and runs every
+//! [`load()`] reads a file (following `extends`), parses it, and runs every
 //! semantic check ([`check`]), reporting all problems at once as
 //! [`Diagnostics`]. A [`Model`] that comes back is well formed: its group
 //! matches its coordinates, every name is declared, every parameter has a
