@@ -5,7 +5,7 @@
 
 MODEL is a bundled model's name (`beanie`) or its file (`models/beanie.model`).
 The models are transcribed by hand from `models/*.model` (see MODELS below);
-the derivation follows the project's THEORY.md (its contract of definitions
+the derivation follows the project's docs/theory.md (its contract of definitions
 and signs) and never reads routh's output
 (`--check` only compares against it afterwards).
 
@@ -107,7 +107,7 @@ def inverse(M, how="trig_cancel"):
 # Groups as data: SE(2), SO(2), R^n
 # --------------------------------------------------------------------------
 class Group:
-    """A planar symmetry group with its tables (THEORY.md, Setting)."""
+    """A planar symmetry group with its tables (docs/theory.md, Setting)."""
 
     def __init__(self, kind, names):
         self.kind = kind
@@ -413,7 +413,7 @@ MODELS = {
 
 
 # --------------------------------------------------------------------------
-# The derivation (THEORY.md)
+# The derivation (docs/theory.md)
 # --------------------------------------------------------------------------
 def derive(M):
     G = M.group

@@ -571,13 +571,17 @@ impl Arena {
         let mut parts: smallvec::SmallVec<[(ExprId, ExprId); 8]> =
             smallvec::SmallVec::with_capacity(factors.len());
         let mut stack: Terms = factors.iter().rev().copied().collect();
+        // A zero factor makes the product zero, unless another factor is
+        // undefined: `0 · (1/0)` (and so `0/0`) stays undefined.
+        let mut zero = false;
         while let Some(f) = stack.pop() {
             match self.node(f) {
                 Node::Num(q) => {
                     if q.is_zero() {
-                        return self.zero();
+                        zero = true;
+                    } else {
+                        coeff *= q;
                     }
-                    coeff *= q;
                 }
                 Node::Mul(xs) => stack.extend(xs.iter().rev().copied()),
                 Node::Pow(b, e) => {
@@ -594,6 +598,9 @@ impl Arena {
                     parts.push((f, one));
                 }
             }
+        }
+        if zero {
+            return self.zero();
         }
         parts.sort_by_key(|p| p.0);
         let mut out: Terms = Terms::with_capacity(parts.len() + 1);

@@ -325,6 +325,37 @@ fn budget_limits_blow_up() {
 }
 
 #[test]
+fn undefined_quotients_are_refused() {
+    // 0/0 is not 0: a zero factor does not absorb an undefined one, and the
+    // undefined value survives sums.
+    for src in [
+        "0/0",
+        "0/(a - a)",
+        "(x - x)/(y - y)",
+        "x + 0/0",
+        "0*(1/0)",
+        "(1/0)*0",
+        "2*x*0/(a - a) + y",
+        "1/(sin(x)^2 + cos(x)^2 - 1)",
+    ] {
+        let mut cas = Cas::new();
+        let e = parse(&mut cas, src);
+        assert_eq!(cas.simplify(e), Err(CasError::DivisionByZero), "{src}");
+    }
+    // Defined products with a zero factor are still zero.
+    for src in ["0*x", "x*0*(1/y)", "0/(a + 1)", "(x - x)/y"] {
+        let mut cas = Cas::new();
+        let e = parse(&mut cas, src);
+        assert_eq!(simp_in(&mut cas, e), "0", "{src}");
+    }
+}
+
+fn simp_in(cas: &mut Cas, e: ExprId) -> String {
+    let s = cas.simplify(e).unwrap();
+    cas.to_text(s)
+}
+
+#[test]
 fn numeric_fallback_outside_the_exact_class() {
     let mut cas = Cas::new();
     // sin(x/2) is an independent kernel: the half-angle identity is only

@@ -463,62 +463,39 @@ impl Emitter<'_> {
         })
     }
 
-    fn energy(&self, f: Option<&Function>) -> Result<TokenStream, CodegenError> {
-        let name = &self.model.name;
-        Ok(match f {
-            Some(f) => {
-                let b = self.body(f)?;
-                let (stmts, value) = (&b.stmts, &b.outputs[0]);
-                let doc = doc(&format!("The energy of `{name}`: Σ v ∂L/∂v − L."));
-                quote! {
-                    #[doc = #doc]
-                    #[inline]
-                    fn energy(&self, __q: &Self::Coords, __v: &Self::Coords) -> Option<f64> {
-                        #stmts
-                        Some(#value)
-                    }
+    /// A function of `(q, v)` that exists with a Lagrangian: `Some` of its
+    /// value (a scalar when `scalar`, else a vector), documented `some`, or
+    /// `None`, documented `none`.
+    fn lagrangian_qv(
+        &self,
+        name: &str,
+        ret: TokenStream,
+        f: Option<&Function>,
+        [some, none]: [String; 2],
+        scalar: bool,
+    ) -> Result<TokenStream, CodegenError> {
+        let fname = Ident::new(name, Span::call_site());
+        let Some(f) = f else {
+            let doc = doc(&none);
+            return Ok(quote! {
+                #[doc = #doc]
+                fn #fname(&self, __q: &Self::Coords, __v: &Self::Coords) -> Option<#ret> {
+                    None
                 }
-            }
-            None => {
-                let doc = doc(&format!(
-                    "The energy of `{name}`: the model has no Lagrangian."
-                ));
-                quote! {
-                    #[doc = #doc]
-                    fn energy(&self, __q: &Self::Coords, __v: &Self::Coords) -> Option<f64> {
-                        None
-                    }
-                }
-            }
-        })
-    }
-
-    fn spatial_momentum(&self, f: Option<&Function>) -> Result<TokenStream, CodegenError> {
-        let name = &self.model.name;
-        Ok(match f {
-            Some(f) => {
-                let b = self.body(f)?;
-                let (stmts, value) = (&b.stmts, self.vector(&b.outputs));
-                let doc = doc(&format!("The spatial momentum J of `{name}`."));
-                quote! {
-                    #[doc = #doc]
-                    #[inline]
-                    fn spatial_momentum(&self, __q: &Self::Coords, __v: &Self::Coords) -> Option<Self::Algebra> {
-                        #stmts
-                        Some(#value)
-                    }
-                }
-            }
-            None => {
-                let doc = doc(&format!(
-                    "The spatial momentum of `{name}`: the model has no Lagrangian."
-                ));
-                quote! {
-                    #[doc = #doc]
-                    fn spatial_momentum(&self, __q: &Self::Coords, __v: &Self::Coords) -> Option<Self::Algebra> {
-                        None
-                    }
-                }
+            });
+        };
+        let b = self.body(f)?;
+        let value = match scalar {
+            true => b.outputs[0].clone(),
+            false => self.vector(&b.outputs),
+        };
+        let (stmts, doc) = (&b.stmts, doc(&some));
+        Ok(quote! {
+            #[doc = #doc]
+            #[inline]
+            fn #fname(&self, __q: &Self::Coords, __v: &Self::Coords) -> Option<#ret> {
+                #stmts
+                Some(#value)
             }
         })
     }
@@ -636,39 +613,59 @@ pub fn items(
         &p.state_from,
         &format!("The reduced state of `{name}` at coordinates q moving with velocities v."),
     )?;
+    let inertia = quote!(Self::Inertia);
+    let connection = quote!(Self::Connection);
     let shape_fns = [
-        e.shape_function(
+        (
             "locked_inertia",
             "The locked inertia I_loc",
-            p.locked_inertia.as_ref(),
-            n,
-            quote!(Self::Inertia),
-        )?,
-        e.shape_function(
+            &p.locked_inertia,
+            &inertia,
+        ),
+        (
             "mechanical_connection",
             "The mechanical connection A_mech",
-            p.mechanical_connection.as_ref(),
-            n,
-            quote!(Self::Connection),
-        )?,
-        e.shape_function(
+            &p.mechanical_connection,
+            &connection,
+        ),
+        (
             "stokes_connection",
             "The Stokes connection A_Stokes",
-            p.stokes_connection.as_ref(),
-            n,
-            quote!(Self::Connection),
-        )?,
-        e.shape_function(
+            &p.stokes_connection,
+            &connection,
+        ),
+        (
             "nonholonomic_connection",
             "The nonholonomic connection",
-            p.nonholonomic_connection.as_ref(),
-            n,
-            quote!(Self::Connection),
-        )?,
-    ];
+            &p.nonholonomic_connection,
+            &connection,
+        ),
+    ]
+    .into_iter()
+    .map(|(f, what, program, ty)| e.shape_function(f, what, program.as_ref(), n, ty.clone()))
+    .collect::<Result<Vec<_>, _>>()?;
     let curvature = e.curvature(p)?;
-    let energy = e.energy(p.energy.as_ref())?;
-    let momentum = e.spatial_momentum(p.spatial_momentum.as_ref())?;
+    let none = |what: &str| format!("{what} of `{name}`: the model has no Lagrangian.");
+    let energy = e.lagrangian_qv(
+        "energy",
+        quote!(f64),
+        p.energy.as_ref(),
+        [
+            format!("The energy of `{name}`: Σ v ∂L/∂v − L."),
+            none("The energy"),
+        ],
+        true,
+    )?;
+    let momentum = e.lagrangian_qv(
+        "spatial_momentum",
+        quote!(Self::Algebra),
+        p.spatial_momentum.as_ref(),
+        [
+            format!("The spatial momentum J of `{name}`."),
+            none("The spatial momentum"),
+        ],
+        false,
+    )?;
     let residuals = e.qv_vector(
         "constraint_residuals",
         quote!(Self::Residuals),

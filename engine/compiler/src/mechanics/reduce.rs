@@ -1314,6 +1314,26 @@ fn drives(cx: &mut Ctx<'_>) -> Drives {
     }
 }
 
+/// `ξ = −A ṙ + M p`: the horizontal part through a connection `A` and the
+/// part the momenta `p` carry through `M`.
+fn connection_and_momentum(
+    cx: &mut Ctx<'_>,
+    a: &Matrix,
+    m: &Matrix,
+    rds: &[ExprId],
+    ps: &[ExprId],
+) -> Vec<ExprId> {
+    let ar = mat_vec(&mut cx.cas, a, rds);
+    let mp = mat_vec(&mut cx.cas, m, ps);
+    ar.iter()
+        .zip(&mp)
+        .map(|(&a, &b)| {
+            let na = cx.cas.neg(a);
+            cx.cas.add2(na, b)
+        })
+        .collect()
+}
+
 /// The nonholonomic momentum equation (thesis Eq. 126): one momentum per
 /// direction of the constrained fiber, `ξ = −A_nh ṙ + Ĩ⁻¹ p`, and
 /// `ṗ_α = ⟨μ, [ξ, f_α] + (∂f_α/∂r) ṙ⟩ + ⟨F, f_α⟩` with `μ = ∂l/∂ξ`.
@@ -1331,16 +1351,7 @@ fn nonholonomic_motion(
         .map(|a| Symbol::new(&fresh(model, format!("p_{a}")), 0))
         .collect();
     let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
-    let ar = mat_vec(&mut cx.cas, a_nh, rds);
-    let ip = mat_vec(&mut cx.cas, inv_t, &ps);
-    let xi_e: Vec<ExprId> = ar
-        .iter()
-        .zip(&ip)
-        .map(|(&a, &b)| {
-            let na = cx.cas.neg(a);
-            cx.cas.add2(na, b)
-        })
-        .collect();
+    let xi_e = connection_and_momentum(cx, a_nh, inv_t, rds, &ps);
     // ṗ_α = ⟨μ, [ξ, f_α] + (∂f_α/∂r) ṙ⟩ + ⟨F, f_α⟩ with μ = ∂l/∂ξ.
     let mu = red
         .body_momentum
@@ -1387,16 +1398,7 @@ fn mechanical_motion(
         .map(|c| Symbol::new(&fresh(model, format!("p_{c}")), 0))
         .collect();
     let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
-    let ar = mat_vec(&mut cx.cas, a, rds);
-    let ip = mat_vec(&mut cx.cas, inv, &ps);
-    let xi_e: Vec<ExprId> = ar
-        .iter()
-        .zip(&ip)
-        .map(|(&a, &b)| {
-            let na = cx.cas.neg(a);
-            cx.cas.add2(na, b)
-        })
-        .collect();
+    let xi_e = connection_and_momentum(cx, a, inv, rds, &ps);
     let ad = cx.group.ad_star(&mut cx.cas, xs, &ps);
     let pd: Vec<ExprId> = match &red.body_force {
         Some(f) => ad.iter().zip(f).map(|(&a, &b)| cx.cas.add2(a, b)).collect(),
