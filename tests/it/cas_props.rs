@@ -41,13 +41,39 @@ proptest! {
         let e = ast.build(&mut cas, false);
         let s = match cas.simplify(e) {
             Ok(s) => s,
-            Err(CasError::DivisionByZero) | Err(CasError::TooLarge(_)) => return Ok(()),
+            Err(CasError::DivisionByZero | CasError::NotReal(_) | CasError::TooLarge(_)) => return Ok(()),
             Err(err) => panic!("{err}"),
         };
         // The internal tan(a/2) variables never show in results.
         prop_assert!(!cas.to_text(s).contains("tan("), "{}", cas.to_text(s));
         let (Some(v), Some(w)) = (value(&cas, e, &p), value(&cas, s, &p)) else { return Ok(()) };
         prop_assert!(close(v, w, 1e-6), "{} = {v} but {} = {w}", cas.to_text(e), cas.to_text(s));
+    }
+
+    #[test]
+    fn an_identically_zero_denominator_is_refused(ast in expr(), z in expr_sized(3, 8)) {
+        // Whatever the numerator, and whatever form the zero takes: 0/0 is
+        // not 0, and the undefined value survives products and sums.
+        let mut cas = Cas::new();
+        let e = ast.build(&mut cas, false);
+        if !matches!(cas.simplify(e), Ok(_)) {
+            return Ok(());
+        }
+        let z = z.source();
+        for src in [
+            format!("({e})/(({z}) - ({z}))", e = ast.source()),
+            format!("0*({e})/(({z}) - ({z}))", e = ast.source()),
+            format!("({e}) + 0/(({z}) - ({z}))", e = ast.source()),
+            format!("(({z}) - ({z}))/(({z}) - ({z}))*({e})", e = ast.source()),
+        ] {
+            let q = parse_expr(&mut cas, &src).unwrap();
+            match cas.simplify(q) {
+                Err(CasError::DivisionByZero) => {}
+                // The zero itself may be too large to build.
+                Err(CasError::TooLarge(_)) => {}
+                other => prop_assert!(false, "{src}: {other:?}"),
+            }
+        }
     }
 
     #[test]
@@ -66,7 +92,7 @@ proptest! {
             let e = parse_expr(&mut cas, &id).unwrap();
             match cas.simplify(e) {
                 Ok(s) => prop_assert_eq!(cas.to_text(s), "0", "{}", id),
-                Err(CasError::DivisionByZero) | Err(CasError::TooLarge(_)) => {}
+                Err(CasError::DivisionByZero | CasError::NotReal(_) | CasError::TooLarge(_)) => {}
                 Err(err) => panic!("{err}"),
             }
         }
@@ -98,12 +124,24 @@ proptest! {
     fn printing_then_parsing_gives_the_same_node(ast in expr()) {
         let mut cas = Cas::new();
         let e = ast.build(&mut cas, false);
+        // An undefined expression parses to an undefined one (the parser
+        // refuses a divisor that is identically zero where the constructors
+        // may cancel it); a defined one to the very node.
+        let undefined = matches!(cas.simplify(e), Err(CasError::DivisionByZero));
+        let same = |cas: &mut Cas, parsed: ExprId| {
+            if undefined {
+                cas.simplify(parsed) == Err(CasError::DivisionByZero)
+            } else {
+                parsed == e
+            }
+        };
         // The parser agrees with the constructors …
         let from_source = parse_expr(&mut cas, &ast.source()).unwrap();
-        prop_assert_eq!(from_source, e);
+        prop_assert!(same(&mut cas, from_source), "{}", ast.source());
         // … and printed text parses back to the same node, simplified or not.
         let text = cas.to_text(e);
-        prop_assert_eq!(parse_expr(&mut cas, &text).unwrap(), e, "{}", text);
+        let parsed = parse_expr(&mut cas, &text).unwrap();
+        prop_assert!(same(&mut cas, parsed), "{}", text);
         if let Ok(s) = cas.simplify(e) {
             let text = cas.to_text(s);
             prop_assert_eq!(parse_expr(&mut cas, &text).unwrap(), s, "{}", text);

@@ -57,7 +57,10 @@ fn build(cas: &mut Cas, n: usize, es: &[Ast]) -> Matrix {
 /// Skips cases that divide by zero or exceed the budget: they are refused,
 /// correctly, before any linear algebra happens.
 fn skip(e: &CasError) -> bool {
-    matches!(e, CasError::DivisionByZero | CasError::TooLarge(_))
+    matches!(
+        e,
+        CasError::DivisionByZero | CasError::NotReal(_) | CasError::TooLarge(_)
+    )
 }
 
 proptest! {

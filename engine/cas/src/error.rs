@@ -12,6 +12,10 @@ pub enum CasError {
     /// A division by an expression that is identically zero.
     #[error("division by zero")]
     DivisionByZero,
+    /// A value that is not a real number: the logarithm of zero or of a
+    /// negative number, an even root of a negative number.
+    #[error("{0} is not a real number")]
+    NotReal(String),
     /// A matrix operation was given matrices of incompatible shapes.
     #[error("shape mismatch: {0}")]
     Shape(String),

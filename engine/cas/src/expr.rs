@@ -685,6 +685,12 @@ impl Arena {
                 }
             }
             &Node::Pow(b2, e2) => {
+                // Every power of the undefined `1/0` is undefined.
+                if self.as_num(b2).is_some_and(Zero::is_zero)
+                    && self.as_num(e2).is_some_and(|q| q.is_negative())
+                {
+                    return base;
+                }
                 if let Some(e) = &exp_q {
                     if e.is_integer() {
                         let ne = self.mul2(e2, exp);

@@ -574,6 +574,10 @@ impl Cas {
                 Err(CasError::DivisionByZero)
             };
         }
+        if r % 2 == 0 && rb.as_constant().is_some_and(|c| c.is_negative()) {
+            let c = rb.as_constant().expect("constant");
+            return Err(CasError::NotReal(format!("({c})^({q})")));
+        }
         let has_half_tan = rb
             .num
             .vars()
@@ -633,6 +637,9 @@ impl Cas {
                     if let Some(q) = self.arena.as_num(sa) {
                         if q.is_one() {
                             return Ok(RatFunc::constant(Q::zero()));
+                        }
+                        if !q.is_positive() {
+                            return Err(CasError::NotReal(format!("log({q})")));
                         }
                     }
                 }

@@ -363,7 +363,7 @@ fn render(cas: &Cas, e: ExprId, format: Format) -> Result<String, Failure> {
 fn cas_failure(e: CasError) -> Failure {
     let message = format!("error: {e}");
     match e {
-        CasError::DivisionByZero => Failure::Usage(message),
+        CasError::DivisionByZero | CasError::NotReal(_) => Failure::Usage(message),
         CasError::TooLarge(_) | CasError::Shape(_) | CasError::Singular => {
             Failure::Runtime(message)
         }

@@ -337,6 +337,10 @@ fn undefined_quotients_are_refused() {
         "(1/0)*0",
         "2*x*0/(a - a) + y",
         "1/(sin(x)^2 + cos(x)^2 - 1)",
+        "(sin(x)^2 + cos(x)^2 - 1)/(sin(x)^2 + cos(x)^2 - 1)",
+        "x*(a + b - a - b)^(-1)*(a + b - a - b)",
+        "x/(1/0)",
+        "(1/0)^(-2)",
     ] {
         let mut cas = Cas::new();
         let e = parse(&mut cas, src);

@@ -1535,6 +1535,10 @@ fn idents(e: &Expr, out: &mut Vec<String>) {
 fn cas_error(span: Span, e: CasError) -> Diagnostic {
     match e {
         CasError::DivisionByZero => Diagnostic::error(span, "this expression divides by zero"),
+        CasError::NotReal(what) => Diagnostic::error(
+            span,
+            format!("this expression is not a real number: {what} is undefined"),
+        ),
         CasError::TooLarge(_) => Diagnostic::error(
             span,
             format!("this expression is too large to work with: {e}"),

@@ -5,7 +5,7 @@
 //! a free symbol ([`FreeScope`]); in a model file the checker resolves
 //! coordinates, parameters, bindings and differentials (`dx`).
 
-use crate::cas::{Cas, ExprId, Func, Symbol};
+use crate::cas::{Cas, CasError, ExprId, Func, Symbol};
 use crate::diag::{did_you_mean, Diagnostic, Span};
 
 use super::ast::{Expr, ExprKind};
@@ -164,7 +164,11 @@ pub fn lower(cas: &mut Cas, scope: &mut dyn Scope, e: &Expr) -> Result<Value, Di
                 }
             }
             match lower(cas, scope, base)? {
-                Value::Scalar(b) => Ok(Value::Scalar(cas.pow(b, x))),
+                Value::Scalar(b) => {
+                    let negative = cas.arena().as_num(x).is_some_and(|q| q.is_negative());
+                    let b = if negative { divisor(cas, b) } else { b };
+                    Ok(Value::Scalar(cas.pow(b, x)))
+                }
                 v => Err(type_error(base.span, "a power's base", &v)
                     .hint("write `|v|^2` for the squared length of a vector")),
             }
@@ -241,6 +245,33 @@ fn add(cas: &mut Cas, a: Value, b: Value, first: &Expr, at: &Expr) -> Result<Val
     }
 }
 
+/// `d` as a divisor: `0` if it is identically zero, so that the quotient is
+/// the CAS's undefined `1/0` whatever the numerator (the arena cancels
+/// `u/u` and `0·(1/u)` as it builds, before the normal form could tell
+/// that `u` is zero).
+fn divisor(cas: &mut Cas, d: ExprId) -> ExprId {
+    if cas.arena().as_num(d).is_some() {
+        return d;
+    }
+    match cas.is_zero(d) {
+        // Zero, or itself undefined.
+        Ok(true) | Err(CasError::DivisionByZero) => cas.zero(),
+        _ => d,
+    }
+}
+
+/// `x · y`, undefined if either factor is undefined (the arena makes a
+/// product with a zero factor zero as it builds).
+fn product(cas: &mut Cas, x: ExprId, y: ExprId) -> ExprId {
+    let zero = |cas: &Cas, e: ExprId| cas.arena().as_num(e).is_some_and(num_traits::Zero::is_zero);
+    let undefined = |cas: &mut Cas, e: ExprId| cas.is_zero(e) == Err(CasError::DivisionByZero);
+    if (zero(cas, x) && undefined(cas, y)) || (zero(cas, y) && undefined(cas, x)) {
+        let z = cas.zero();
+        return cas.div(z, z);
+    }
+    cas.mul2(x, y)
+}
+
 fn mul(
     cas: &mut Cas,
     a: Value,
@@ -249,8 +280,12 @@ fn mul(
     whole: Span,
     at: &Expr,
 ) -> Result<Value, Diagnostic> {
+    let b = match (b, div) {
+        (Value::Scalar(s), true) => Value::Scalar(divisor(cas, s)),
+        (b, _) => b,
+    };
     match (a, b, div) {
-        (Value::Scalar(x), Value::Scalar(y), false) => Ok(Value::Scalar(cas.mul2(x, y))),
+        (Value::Scalar(x), Value::Scalar(y), false) => Ok(Value::Scalar(product(cas, x, y))),
         (Value::Scalar(x), Value::Scalar(y), true) => Ok(Value::Scalar(cas.div(x, y))),
         (Value::Tuple(v), Value::Scalar(s), false) | (Value::Scalar(s), Value::Tuple(v), false) => {
             Ok(Value::Tuple(v.iter().map(|&c| cas.mul2(c, s)).collect()))
