@@ -56,7 +56,7 @@ proptest! {
         // not 0, and the undefined value survives products and sums.
         let mut cas = Cas::new();
         let e = ast.build(&mut cas, false);
-        if !matches!(cas.simplify(e), Ok(_)) {
+        if cas.simplify(e).is_err() {
             return Ok(());
         }
         let z = z.source();
