@@ -55,7 +55,9 @@ pub use routh_runtime::*;
 #[cfg(feature = "engine")]
 pub use routh_analysis::{controllability, curvature, flows, gait, simulate};
 #[cfg(feature = "engine")]
-pub use routh_compiler::{cas, codegen, diag, interpret, mechanics, model, syntax, Interpreted};
+pub use routh_compiler::{
+    cas, codegen, compile, derive, diag, interpret, mechanics, model, syntax, Interpreted,
+};
 /// Implements [`Reduced`] for a parameter struct from a model file; see
 /// the crate documentation.
 pub use routh_macros::Reduced;

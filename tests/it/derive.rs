@@ -506,3 +506,46 @@ fn curvature_is_the_definition() {
         }
     }
 }
+
+/// Problems of particular statements found by the reduction point at them:
+/// the later of two dependent constraints (with the earlier as a note), and
+/// every constraint that leaves the group motion free without a Lagrangian.
+#[test]
+fn constraint_problems_point_at_the_constraints() {
+    use routh::compile::{compile, CompileError, Options, Source};
+    let rendered = |name: &str, text: &str| match compile(
+        Source::Text {
+            name,
+            text,
+            dir: None,
+        },
+        &Options::default(),
+    ) {
+        Err(CompileError::Model(d)) => d.to_string(),
+        Err(e) => panic!("{name}: not a model error: {e}"),
+        Ok(_) => panic!("{name}: compiled"),
+    };
+    let head = "group SE2(x, y, theta)\nparam m = 1.0\n";
+    let knife = "constraint -sin(theta)*x' + cos(theta)*y' = 0\n";
+    let dup =
+        format!("model dup\n{head}lagrangian = 1/2*m*(x'^2 + y'^2 + theta'^2)\n{knife}{knife}");
+    let d = rendered("dup.model", &dup);
+    assert!(d.contains("the constraints are dependent"), "{d}");
+    assert!(d.contains("--> dup.model:6:1"), "{d}");
+    assert!(
+        d.contains("this constraint adds nothing to those before it"),
+        "{d}"
+    );
+    assert!(
+        d.contains("= note: it depends on this one\n --> dup.model:5:1"),
+        "{d}"
+    );
+    let free = format!("model free\n{head}rayleigh = 1/2*(x'^2 + y'^2 + theta'^2)\n{knife}");
+    let d = rendered("free.model", &free);
+    assert!(d.contains("need a Lagrangian"), "{d}");
+    assert!(d.contains("--> free.model:5:1"), "{d}");
+    assert!(
+        d.contains("1 constraint for 3 group velocities leaves the motion free"),
+        "{d}"
+    );
+}

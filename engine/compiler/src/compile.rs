@@ -109,7 +109,11 @@ pub fn compile_model(model: Model, options: &Options) -> Result<Compiled, Compil
         Goal::Report => mechanics::reduce(&model),
         Goal::Code => mechanics::reduce_unpresented(&model),
     }
-    .map_err(CompileError::Reduce)?;
+    // A problem of particular statements is the model file's.
+    .map_err(|e| match model.diagnose(&e) {
+        Some(d) => CompileError::Model(d),
+        None => CompileError::Reduce(e),
+    })?;
     let programs = match options.goal {
         Goal::Report => None,
         Goal::Code => Some(codegen::lower(&model, &reduction).map_err(CompileError::Codegen)?),

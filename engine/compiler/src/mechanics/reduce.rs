@@ -18,6 +18,10 @@ pub struct ReduceError {
     pub message: String,
     /// How to fix it, where a hint helps.
     pub hint: Option<String>,
+    /// The statements of the model involved, most relevant first, each
+    /// with what it is to the problem (see [`Model::diagnose`]); empty when
+    /// the problem has no one place.
+    pub at: Vec<(crate::diag::Span, String)>,
 }
 
 impl std::fmt::Display for ReduceError {
@@ -37,6 +41,7 @@ impl From<CasError> for ReduceError {
         ReduceError {
             message: format!("the derivation failed: {e}"),
             hint: None,
+            at: Vec::new(),
         }
     }
 }
@@ -45,6 +50,20 @@ fn fail<T>(message: impl Into<String>, hint: Option<&str>) -> Result<T, ReduceEr
     Err(ReduceError {
         message: message.into(),
         hint: hint.map(String::from),
+        at: Vec::new(),
+    })
+}
+
+/// [`fail`] at statements of the model.
+fn fail_at<T>(
+    message: impl Into<String>,
+    at: Vec<(crate::diag::Span, String)>,
+    hint: Option<&str>,
+) -> Result<T, ReduceError> {
+    Err(ReduceError {
+        message: message.into(),
+        hint: hint.map(String::from),
+        at,
     })
 }
 
@@ -690,8 +709,9 @@ fn constrained(
     let (k, n) = (constraints.len(), cx.group.dim());
     let rank = wg.rank(&mut cx.cas)?;
     if rank < k {
-        return fail(
+        return fail_at(
             "the constraints are dependent at the identity (or restrict the shape velocities alone)",
+            dependent(cx, &wg)?,
             Some("drop the redundant constraint; shape velocities are inputs and cannot be constrained"),
         );
     }
@@ -709,6 +729,36 @@ fn constrained(
         red.nonholonomic_connection = Some(kin.clone());
     }
     Ok(kinematic)
+}
+
+/// The statements of dependent constraints: the first whose row of `ω_g`
+/// adds nothing to the rows before it, then those before it.
+fn dependent(
+    cx: &mut Ctx<'_>,
+    wg: &Matrix,
+) -> Result<Vec<(crate::diag::Span, String)>, ReduceError> {
+    let (k, n) = (wg.rows(), wg.cols());
+    let mut later = k - 1;
+    for i in 0..k {
+        let rows: Vec<Vec<ExprId>> = (0..=i)
+            .map(|r| (0..n).map(|j| wg.get(r, j)).collect())
+            .collect();
+        if Matrix::from_rows(rows).rank(&mut cx.cas)? <= i {
+            later = i;
+            break;
+        }
+    }
+    let spans: Vec<_> = cx.model.constraints.iter().map(|c| c.span).collect();
+    let mut at = vec![(
+        spans[later],
+        "this constraint adds nothing to those before it".to_string(),
+    )];
+    at.extend(
+        spans[..later]
+            .iter()
+            .map(|&s| (s, "it depends on this one".to_string())),
+    );
+    Ok(at)
 }
 
 /// The constraints at the identity as body one-forms `ω_g ξ + ω_r ṙ`:
@@ -750,9 +800,19 @@ fn constrained_fiber(
 ) -> Result<(), ReduceError> {
     let (k, n, m_dim) = (wg.rows(), cx.group.dim(), cx.r.len());
     let Some(i_loc) = red.locked_inertia.clone() else {
-        return fail(
+        let mut at: Vec<_> = cx
+            .model
+            .constraints
+            .iter()
+            .map(|c| (c.span, "and this one".to_string()))
+            .collect();
+        let (plural, verb) = if k == 1 { ("", "s") } else { ("s", "") };
+        at[0].1 =
+            format!("{k} constraint{plural} for {n} group velocities leave{verb} the motion free");
+        return fail_at(
             "constraints that leave the group motion free need a Lagrangian",
-            Some("without inertia only constraints that determine ξ (purely kinematic) are supported"),
+            at,
+            Some("add a `lagrangian = …`; without inertia only constraints that determine ξ (purely kinematic) are supported"),
         );
     };
     let basis = wg.nullspace(&mut cx.cas)?;
@@ -973,6 +1033,7 @@ fn eigenvalues(cx: &mut Ctx<'_>, m: &Matrix) -> Result<Eigenvalues, ReduceError>
             a[(i, j)] = cx.cas.eval(m.get(i, j), &env).map_err(|e| ReduceError {
                 message: format!("cannot evaluate the Reynolds tensor at the defaults: {e:?}"),
                 hint: None,
+                at: Vec::new(),
             })?;
         }
     }

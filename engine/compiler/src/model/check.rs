@@ -34,6 +34,7 @@ pub fn check(chain: Chain) -> Result<Model, Diagnostics> {
                 .name
                 .clone();
             m.paths = paths.into_iter().rev().flatten().collect();
+            m.sources = sources;
             Ok(m)
         }
         _ => {
@@ -485,6 +486,7 @@ impl<'f> Checker<'f> {
             name: self.model_name().text.clone(),
             file: String::new(),
             paths: Vec::new(),
+            sources: crate::diag::Sources::new(),
             ancestors: names,
             group,
             group_coords: self.group_coords.clone(),
@@ -1277,9 +1279,9 @@ impl<'f> Checker<'f> {
 
     fn check_constraints(&mut self) -> Vec<Constraint> {
         let mut out = Vec::new();
-        for (lhs, rhs, _) in self.constraints.clone() {
+        for (lhs, rhs, span) in self.constraints.clone() {
             if let Some((expr, form)) = self.velocity_linear(lhs, rhs, "constraint") {
-                out.push(Constraint { expr, form });
+                out.push(Constraint { expr, span, form });
             }
         }
         out

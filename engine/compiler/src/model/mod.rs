@@ -17,7 +17,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::cas::{Cas, ExprId, Symbol};
-use crate::diag::Diagnostics;
+use crate::diag::{Diagnostic, Diagnostics, Sources, Span};
 pub use crate::syntax::ast::DriveMode;
 
 /// The bundled models (`models/NAME.model`), one per system of the
@@ -115,6 +115,8 @@ pub struct Param {
 pub struct Constraint {
     /// `⟨ω, q'⟩`, canonical.
     pub expr: ExprId,
+    /// The `constraint` statement, in [`Model::sources`].
+    pub span: Span,
     /// The one-form `ω`: one coefficient per coordinate (group, then shape).
     pub form: Vec<ExprId>,
 }
@@ -184,6 +186,9 @@ pub struct Model {
     /// The files it was read from: its own, then its ancestors', nearest
     /// first (none for a model given as text).
     pub paths: Vec<PathBuf>,
+    /// The source texts of the model and its ancestors, for diagnostics
+    /// that later stages attach to statements.
+    pub sources: Sources,
     /// The models it extends, nearest first.
     pub ancestors: Vec<String>,
     /// The symmetry group.
@@ -208,6 +213,25 @@ pub struct Model {
     pub vectors: Vec<NamedVector>,
     /// The rigid bodies.
     pub bodies: Vec<Body>,
+}
+
+impl Model {
+    /// A later stage's error as diagnostics pointing into the model's
+    /// sources, if it names statements of the model.
+    pub fn diagnose(&self, e: &crate::mechanics::ReduceError) -> Option<Diagnostics> {
+        let ((first, label), rest) = e.at.split_first()?;
+        let mut d = Diagnostic::error(*first, e.message.clone()).label(label.clone());
+        for (span, what) in rest {
+            d = d.note(*span, what.clone());
+        }
+        if let Some(h) = &e.hint {
+            d = d.hint(h.clone());
+        }
+        Some(Diagnostics {
+            sources: self.sources.clone(),
+            items: vec![d],
+        })
+    }
 }
 
 /// Stack for checking: generous, so that no accepted nesting (expression
