@@ -290,8 +290,9 @@ impl Emitter<'_> {
         quote!(#k::nalgebra::SMatrix::<f64, #r, #c>::from_row_slice(&[#(#outs),*]))
     }
 
-    /// A function of `(t, x, u)` returning a vector.
-    fn tx_vector(
+    /// A trait method returning the vector of `f`'s outputs, with the
+    /// parameters `f` reads (`(t, x, u)` or `(q, v)`).
+    fn vector_fn(
         &self,
         name: &str,
         ret: TokenStream,
@@ -301,31 +302,15 @@ impl Emitter<'_> {
         let b = self.body(f)?;
         let (stmts, value) = (&b.stmts, self.vector(&b.outputs));
         let (fname, doc) = (Ident::new(name, Span::call_site()), doc(what));
+        let params = match f.args {
+            Args::Tx => quote!(__t: f64, __x: &Self::State, __u: &Self::Input),
+            Args::Qv => quote!(__q: &Self::Coords, __v: &Self::Coords),
+            Args::R => quote!(__r: &Self::Shape),
+        };
         Ok(quote! {
             #[doc = #doc]
             #[inline]
-            fn #fname(&self, __t: f64, __x: &Self::State, __u: &Self::Input) -> #ret {
-                #stmts
-                #value
-            }
-        })
-    }
-
-    /// A function of `(q, v)` returning a vector.
-    fn qv_vector(
-        &self,
-        name: &str,
-        ret: TokenStream,
-        f: &Function,
-        what: &str,
-    ) -> Result<TokenStream, CodegenError> {
-        let b = self.body(f)?;
-        let (stmts, value) = (&b.stmts, self.vector(&b.outputs));
-        let (fname, doc) = (Ident::new(name, Span::call_site()), doc(what));
-        Ok(quote! {
-            #[doc = #doc]
-            #[inline]
-            fn #fname(&self, __q: &Self::Coords, __v: &Self::Coords) -> #ret {
+            fn #fname(&self, #params) -> #ret {
                 #stmts
                 #value
             }
@@ -587,27 +572,27 @@ pub fn items(
     let name = &model.name;
     let n = red.group.dim();
 
-    let rhs = e.tx_vector(
+    let rhs = e.vector_fn(
         "rhs",
         quote!(Self::State),
         &p.rhs,
         &format!("The reduced equations of motion of `{name}`: the time derivative of the state."),
     )?;
     let jac = e.jacobian(p)?;
-    let body_velocity = e.tx_vector(
+    let body_velocity = e.vector_fn(
         "body_velocity",
         quote!(Self::Algebra),
         &p.body_velocity,
         &format!("The body velocity ξ of `{name}`."),
     )?;
     let coordinates = e.coordinates();
-    let velocities = e.tx_vector(
+    let velocities = e.vector_fn(
         "velocities",
         quote!(Self::Coords),
         &p.velocities,
         &format!("The configuration velocities of a state of `{name}`."),
     )?;
-    let state_from = e.qv_vector(
+    let state_from = e.vector_fn(
         "state_from",
         quote!(Self::State),
         &p.state_from,
@@ -666,13 +651,13 @@ pub fn items(
         ],
         false,
     )?;
-    let residuals = e.qv_vector(
+    let residuals = e.vector_fn(
         "constraint_residuals",
         quote!(Self::Residuals),
         &p.constraint_residuals,
         &format!("The constraint residuals ⟨ω_k, v⟩ of `{name}`."),
     )?;
-    let outputs = e.tx_vector(
+    let outputs = e.vector_fn(
         "outputs",
         quote!(Self::Outputs),
         &p.outputs,
