@@ -4,6 +4,7 @@
 mod ast;
 mod canonical;
 mod cas_props;
+mod chains;
 mod codegen;
 mod derive;
 mod fixtures;

@@ -1468,7 +1468,12 @@ pub fn analyze(model: &Model, opts: &Options) -> Result<Controllability, Control
     } else {
         model
     };
-    let red = routh_compiler::mechanics::reduce(model)?;
+    // Lie brackets differentiate the vector fields symbolically: they need
+    // closed forms.
+    let red = routh_compiler::mechanics::reduce_with(
+        model,
+        routh_compiler::mechanics::implicit::Form::Closed,
+    )?;
     analyze_reduction(model, &red, opts)
 }
 
@@ -1478,6 +1483,12 @@ pub fn analyze_reduction(
     red: &Reduction,
     opts: &Options,
 ) -> Result<Controllability, ControlError> {
+    if !red.implicits.is_empty() {
+        return err(format!(
+            "{}'s reduction has implicit connections; controllability brackets its vector fields symbolically and needs closed forms (reduce with `Form::Closed`)",
+            model.name
+        ));
+    }
     let mut cas = red.cas.clone();
     let mut params: Vec<(String, f64)> = model
         .params

@@ -438,3 +438,134 @@ pub fn gait(
     }
     Ok((rep, files))
 }
+
+/// `routh new chain`'s settings.
+#[derive(clap::Args, Debug)]
+pub struct ChainArgs {
+    /// The number of links (2 or more).
+    #[arg(long, value_name = "N")]
+    pub links: usize,
+    /// The physics of the links.
+    #[arg(long, value_enum, default_value_t = PhysicsArg::Inertial)]
+    pub physics: PhysicsArg,
+    /// Link lengths, tail to head: one value for every link, or one per
+    /// link (comma-separated).
+    #[arg(long, value_name = "L,...", default_value = "1")]
+    pub lengths: String,
+    /// Where the body frame sits: `link:K` (link K's midpoint and heading)
+    /// or `com` (the centre of mass, the middle link's heading); default
+    /// the middle link.
+    #[arg(long, value_name = "link:K|com")]
+    pub base: Option<String>,
+    /// Lateral over longitudinal drag (rft).
+    #[arg(long, default_value_t = 2.0, value_name = "K")]
+    pub drag_ratio: f64,
+    /// Minor over major axis (ellipse).
+    #[arg(long, default_value_t = 0.1)]
+    pub aspect: f64,
+    /// Mass per length of a rod, per area of an ellipse.
+    #[arg(long, default_value_t = 1.0)]
+    pub density: f64,
+    /// The fluid's density (ellipse).
+    #[arg(long, default_value_t = 1.0)]
+    pub fluid_density: f64,
+    /// The ellipse's rotational added mass: `classical` πρ(a²−b²)²/8 or
+    /// `sysplotter` ρ(a²−b²)².
+    #[arg(long, value_enum, default_value_t = AddedMassArg::Classical)]
+    pub added_mass: AddedMassArg,
+    /// The model's name (default `chainN_PHYSICS`).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Write `DIR/NAME.model` instead of printing the model.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// See [`routh_compiler::model::chain::Physics`].
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum PhysicsArg {
+    /// Free-floating rods (mechanical connection).
+    Inertial,
+    /// Resistive-force links (Stokes connection).
+    Rft,
+    /// Ellipses in an ideal fluid with added mass (mechanical connection).
+    Ellipse,
+    /// Knife-edge wheels (kinematic connection; three links).
+    Wheels,
+}
+
+/// See [`routh_compiler::model::chain::AddedMass`].
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum AddedMassArg {
+    /// πρ(a²−b²)²/8.
+    Classical,
+    /// ρ(a²−b²)².
+    Sysplotter,
+}
+
+/// `routh new chain`.
+pub fn new_chain(a: ChainArgs) -> Result<String, Failure> {
+    use routh_compiler::model::chain::{AddedMass, Base, Chain, Physics};
+    let physics = match a.physics {
+        PhysicsArg::Inertial => Physics::Inertial,
+        PhysicsArg::Rft => Physics::Rft,
+        PhysicsArg::Ellipse => Physics::Ellipse,
+        PhysicsArg::Wheels => Physics::Wheels,
+    };
+    let tag = format!("{:?}", a.physics).to_lowercase();
+    let name = a.name.unwrap_or_else(|| format!("chain{}_{tag}", a.links));
+    let mut chain = Chain::new(&name, a.links, physics);
+    let lengths: Vec<f64> = a
+        .lengths
+        .split(',')
+        .map(|l| number("--lengths", &a.lengths, l))
+        .collect::<Result<_, _>>()
+        .map_err(Failure::Usage)?;
+    chain.lengths = match lengths.len() {
+        1 => vec![lengths[0]; a.links],
+        n if n == a.links => lengths,
+        n => {
+            return Err(Failure::Usage(format!(
+                "error: --lengths gives {n} lengths for {} links (give one, or one per link)",
+                a.links
+            )))
+        }
+    };
+    if let Some(b) = &a.base {
+        chain.base = match b.trim() {
+            "com" => Base::CentreOfMass,
+            s => match s.strip_prefix("link:").map(|k| k.trim().parse::<usize>()) {
+                Some(Ok(k)) => Base::Link(k),
+                _ => {
+                    return Err(Failure::Usage(format!(
+                        "error: --base `{b}` is neither `link:K` (K a link number) nor `com`"
+                    )))
+                }
+            },
+        };
+    }
+    chain.drag_ratio = a.drag_ratio;
+    chain.aspect = a.aspect;
+    chain.density = a.density;
+    chain.fluid_density = a.fluid_density;
+    chain.added_mass = match a.added_mass {
+        AddedMassArg::Classical => AddedMass::Classical,
+        AddedMassArg::Sysplotter => AddedMass::Sysplotter,
+    };
+    let text = chain
+        .model()
+        .map_err(|e| Failure::Usage(format!("error: {e}")))?;
+    match a.out {
+        None => Ok(text.trim_end().to_string()),
+        Some(dir) => {
+            std::fs::create_dir_all(&dir).map_err(|e| {
+                Failure::Runtime(format!("error: cannot create {}: {e}", dir.display()))
+            })?;
+            let path = dir.join(format!("{name}.model"));
+            std::fs::write(&path, &text).map_err(|e| {
+                Failure::Runtime(format!("error: cannot write {}: {e}", path.display()))
+            })?;
+            Ok(format!("wrote {}", path.display()))
+        }
+    }
+}

@@ -13,6 +13,7 @@ use std::process::ExitCode;
 use clap::{CommandFactory, Parser, Subcommand, ValueEnum};
 use routh_compiler::cas::{print::rust_symbol, Cas, CasError, ExprId, Symbol};
 use routh_compiler::codegen::CodegenError;
+use routh_compiler::mechanics::implicit::Form;
 use routh_compiler::syntax::parse_expr;
 use routh_compiler::{CompileError, Compiled, Goal, Source};
 
@@ -62,6 +63,16 @@ enum Command {
         /// Output format: a readable report, a LaTeX fragment, or JSON.
         #[arg(long, value_enum, default_value_t = ReportFormat::Text)]
         format: ReportFormat,
+        /// Derive every connection in closed form, however large (by
+        /// default a large one is implicit: `I_loc A = B`, solved
+        /// numerically where it is used).
+        #[arg(long)]
+        full: bool,
+    },
+    /// Write a new model file.
+    New {
+        #[command(subcommand)]
+        what: New,
     },
     /// Print the Rust code `#[derive(Reduced)]` generates for a model,
     /// formatted, for vendoring.
@@ -266,6 +277,14 @@ enum Command {
     },
 }
 
+/// What `routh new` writes.
+#[derive(Subcommand, Debug)]
+enum New {
+    /// An n-link chain in SE(2) (sysplotter's conventions: joint angles
+    /// `a_i = θ_{i+1} − θ_i` from tail to head), as a readable model file.
+    Chain(commands::ChainArgs),
+}
+
 /// Why a command failed: the message, and the exit status it gives.
 #[derive(Debug)]
 pub enum Failure {
@@ -391,9 +410,13 @@ fn load(path: &Path) -> Result<routh_compiler::model::Model, Failure> {
 
 /// The pipeline on a model file, up to `goal`.
 fn compile(path: &Path, goal: Goal) -> Result<Compiled, CompileError> {
+    compile_with(path, goal, Form::Auto)
+}
+
+fn compile_with(path: &Path, goal: Goal, form: Form) -> Result<Compiled, CompileError> {
     routh_compiler::compile(
         Source::File(path),
-        &routh_compiler::compile::Options { goal },
+        &routh_compiler::compile::Options { goal, form },
     )
 }
 
@@ -457,8 +480,10 @@ fn run(cli: Cli) -> Result<String, Failure> {
             model,
             verify,
             format,
+            full,
         } => {
-            let c = compile(&model, Goal::Report).map_err(|e| match e {
+            let form = if full { Form::Closed } else { Form::Auto };
+            let c = compile_with(&model, Goal::Report, form).map_err(|e| match e {
                 CompileError::Model(d) => Failure::Model(d.to_string()),
                 e => Failure::Runtime(e.to_string()),
             })?;
@@ -731,6 +756,9 @@ fn run(cli: Cli) -> Result<String, Failure> {
             let s = cas.simplify(d).map_err(cas_failure)?;
             render(&cas, s, format)
         }
+        Command::New {
+            what: New::Chain(args),
+        } => commands::new_chain(args),
         Command::Completions { shell } => {
             let mut script = Vec::new();
             clap_complete::generate(shell, &mut Cli::command(), "routh", &mut script);

@@ -1099,3 +1099,36 @@ fn the_schemas_reject_what_routh_does_not_print() {
     doc["objects"]["locked_inertia"][0][0] = 1.into();
     assert!(!derive.is_valid(&doc));
 }
+
+#[test]
+fn new_chain_writes_a_model_that_derives() {
+    let dir = std::env::temp_dir().join(format!("routh-new-chain-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let (code, out, err) = routh(&[
+        "new",
+        "chain",
+        "--links",
+        "4",
+        "--physics",
+        "rft",
+        "--base",
+        "link:1",
+        "--out",
+        d,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("chain4_rft.model"), "{out}");
+    let path = dir.join("chain4_rft.model");
+    let (code, out, err) = routh(&["derive", "--verify", "5", path.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("implicit: V_hess A_Stokes = C"), "{out}");
+    assert!(out.contains("max relative error"), "{out}");
+    // A setting that makes no chain is a usage error naming it.
+    let (code, _, err) = routh(&["new", "chain", "--links", "3", "--base", "link:7"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("link:7"), "{err}");
+    let (code, _, err) = routh(&["new", "chain", "--links", "3", "--lengths", "1,2"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--lengths"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}

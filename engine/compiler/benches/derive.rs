@@ -4,7 +4,7 @@
 //! with the phases split out, and the whole-process time of the release
 //! binary (`routh derive MODEL > /dev/null`) where it has been built.
 //!
-//! Run with `cargo bench -p routh-engine --bench derive` (`cargo build --release` first, for the process column).
+//! Run with `cargo bench -p routh-compiler --bench derive` (`cargo build --release` first, for the process column).
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

@@ -52,6 +52,9 @@ pub enum Goal {
 pub struct Options {
     /// What the model is compiled for.
     pub goal: Goal,
+    /// Closed or implicit connections (`Auto`: implicit where the closed
+    /// form would be large; see `mechanics::implicit`).
+    pub form: mechanics::implicit::Form,
 }
 
 /// A compiled model.
@@ -106,8 +109,8 @@ pub fn check(source: Source<'_>) -> Result<Model, CompileError> {
 /// The stages after checking: reduction, then lowering.
 pub fn compile_model(model: Model, options: &Options) -> Result<Compiled, CompileError> {
     let reduction = match options.goal {
-        Goal::Report => mechanics::reduce(&model),
-        Goal::Code => mechanics::reduce_unpresented(&model),
+        Goal::Report => mechanics::reduce_with(&model, options.form),
+        Goal::Code => mechanics::reduce_unpresented_with(&model, options.form),
     }
     // A problem of particular statements is the model file's.
     .map_err(|e| match model.diagnose(&e) {

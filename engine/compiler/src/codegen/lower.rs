@@ -12,6 +12,7 @@ use num_traits::Zero;
 use super::program::{self, LowerError, OpCount, Program};
 use super::{sym_ident, Args, CodegenError, CurvatureFunction, Function, Programs};
 use crate::cas::{Cas, ExprId, Node, Symbol, Q};
+use crate::mechanics::implicit::Implicits;
 use crate::mechanics::Reduction;
 use crate::model::Model;
 
@@ -30,6 +31,7 @@ pub(super) fn programs(model: &Model, red: &Reduction) -> Result<Programs, Codeg
             .map(|p| Symbol::new(&p.name, 0))
             .collect(),
         ops: Vec::new(),
+        implicits: red.implicits.clone(),
     };
     let xi = g.xi_intermediates();
     let rows = g.rows().to_vec();
@@ -83,6 +85,9 @@ struct Lowering<'a> {
     cas: Cas,
     params: Vec<Symbol>,
     ops: Vec<(&'static str, OpCount)>,
+    /// The reduction's implicit objects, with the derivatives the Jacobian
+    /// adds.
+    implicits: Implicits,
 }
 
 impl Lowering<'_> {
@@ -124,6 +129,32 @@ impl Lowering<'_> {
         let mut p = Program::new(&syms);
         p.set_invariant(&self.params);
         let err = |source| CodegenError::Lower { function, source };
+        let used: Vec<ExprId> = intermediates
+            .iter()
+            .map(|(_, e)| *e)
+            .chain(outputs.iter().copied())
+            .collect();
+        for b in self.implicits.needed(&self.cas, &used) {
+            let blk = &self.implicits.blocks[b];
+            let mut value = |p: &mut Program, e: ExprId| -> Result<program::V, LowerError> {
+                let e = split_fractions(&mut self.cas, e);
+                let e = take_out_content(&mut self.cas, e);
+                p.lower(&self.cas, e)
+            };
+            let (n, k) = (blk.rows(), blk.cols());
+            let mut m = Vec::with_capacity(n * n);
+            for &e in blk.matrix.entries() {
+                m.push(value(&mut p, e).map_err(err)?);
+            }
+            let mut r = Vec::with_capacity(n * k);
+            for &e in blk.rhs.entries() {
+                r.push(value(&mut p, e).map_err(err)?);
+            }
+            let x = p.solve(n, k, m, r);
+            for (s, v) in blk.unknowns.clone().into_iter().zip(x) {
+                p.bind(s, v);
+            }
+        }
         let mut inter = Vec::with_capacity(intermediates.len());
         for (s, e) in intermediates {
             if syms.contains(s) {
@@ -230,15 +261,19 @@ impl Lowering<'_> {
     ) -> Result<(Function, Vec<(usize, usize)>), CodegenError> {
         let state = self.red.equations.state.clone();
         let mut entries: Vec<(usize, usize, ExprId)> = Vec::new();
-        let cas = &mut self.cas;
-        let dxi: Vec<Vec<ExprId>> = xi
-            .iter()
-            .map(|(_, e)| state.iter().map(|s| cas.diff(*e, s)).collect())
-            .collect();
+        let (cas, implicits) = (&mut self.cas, &mut self.implicits);
+        let mut dxi: Vec<Vec<ExprId>> = Vec::with_capacity(xi.len());
+        for (_, e) in xi {
+            let mut d = Vec::with_capacity(state.len());
+            for s in &state {
+                d.push(implicits.diff(cas, *e, s).map_err(jacobian_error)?);
+            }
+            dxi.push(d);
+        }
         for (r, &row) in rows.iter().enumerate() {
             let drow_xi: Vec<ExprId> = xi.iter().map(|(s, _)| cas.diff(row, s)).collect();
             for (c, s) in state.iter().enumerate() {
-                let mut terms = vec![cas.diff(row, s)];
+                let mut terms = vec![implicits.diff(cas, row, s).map_err(jacobian_error)?];
                 for (i, &d) in drow_xi.iter().enumerate() {
                     if cas.arena().as_num(d).is_some_and(|q| q.is_zero()) {
                         continue;
@@ -363,6 +398,14 @@ impl Lowering<'_> {
         }
         let outs: Vec<ExprId> = self.model.outputs.iter().map(|o| o.expr).collect();
         self.function("outputs", Args::Tx, &inter, &outs)
+    }
+}
+
+/// A failure to differentiate an implicit object for the Jacobian.
+fn jacobian_error(e: crate::cas::CasError) -> CodegenError {
+    CodegenError::Lower {
+        function: "jacobian",
+        source: LowerError::Implicit(e.to_string()),
     }
 }
 

@@ -95,6 +95,9 @@ pub enum LowerError {
     /// A constant that is not a finite `f64`.
     #[error("the expression has a constant that is not a finite number")]
     NonFinite,
+    /// An implicit object that could not be differentiated.
+    #[error("differentiating an implicit object: {0}")]
+    Implicit(String),
 }
 
 /// A straight-line program.
@@ -147,6 +150,44 @@ impl Program {
             p.symbols.insert(s.clone(), v);
         }
         p
+    }
+
+    /// The solution `X` (`n × k`, row-major) of `M X = R` for the values
+    /// `m` (`n × n`, row-major) and `r`, by Gaussian elimination without
+    /// pivoting: straight-line code, exact in the values, and stable for
+    /// the symmetric positive definite matrices that implicit objects have
+    /// (`mechanics::implicit`). A factorisation of the same `M` is shared
+    /// between solves by hash-consing.
+    pub fn solve(&mut self, n: usize, k: usize, mut m: Vec<V>, mut r: Vec<V>) -> Vec<V> {
+        for p in 0..n {
+            let pivot = m[p * n + p];
+            for i in p + 1..n {
+                if self.constant(m[i * n + p]) == Some(0.0) {
+                    continue;
+                }
+                let f = self.div(m[i * n + p], pivot);
+                for j in p + 1..n {
+                    let t = self.mul(f, m[p * n + j]);
+                    m[i * n + j] = self.sub(m[i * n + j], t);
+                }
+                for c in 0..k {
+                    let t = self.mul(f, r[p * k + c]);
+                    r[i * k + c] = self.sub(r[i * k + c], t);
+                }
+            }
+        }
+        let mut x = vec![V(0); n * k];
+        for c in 0..k {
+            for i in (0..n).rev() {
+                let mut acc = r[i * k + c];
+                for j in i + 1..n {
+                    let t = self.mul(m[i * n + j], x[j * k + c]);
+                    acc = self.sub(acc, t);
+                }
+                x[i * k + c] = self.div(acc, m[i * n + i]);
+            }
+        }
+        x
     }
 
     /// Binds a symbol to an already computed value (an intermediate such as

@@ -2,12 +2,14 @@
 //! checked model to every object of docs/theory.md ([`reduce()`]).
 
 pub mod group;
+pub mod implicit;
 pub mod reduce;
 pub mod report;
 pub mod verify;
 
 pub use reduce::{
-    reduce, reduce_unpresented, Case, Eigenvalues, Equations, ReduceError, Reduction,
+    reduce, reduce_unpresented, reduce_unpresented_with, reduce_with, Case, Eigenvalues, Equations,
+    ReduceError, Reduction,
 };
 
 use crate::cas::{Cas, ExprId, Symbol};

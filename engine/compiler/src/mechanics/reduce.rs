@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use routh_runtime::Connection;
 
 use super::group::Group;
+use super::implicit::{Form, Implicits};
 use crate::cas::{Cas, CasError, ExprId, Matrix, Symbol};
 use crate::model::{DriveMode, Model};
 
@@ -208,6 +209,9 @@ pub struct Reduction {
     pub shape_accelerations: Vec<Option<ExprId>>,
     /// The first-order system.
     pub equations: Equations,
+    /// The implicit objects whose unknowns the expressions above use
+    /// (empty when every object is in closed form).
+    pub implicits: Implicits,
 }
 
 impl Reduction {
@@ -219,6 +223,20 @@ impl Reduction {
             Connection::Nonholonomic => self.nonholonomic_connection.as_ref(),
         }
     }
+}
+
+/// A prefix that starts no name of the model's.
+fn fresh_prefix(model: &Model, base: &str) -> String {
+    let taken = |p: &str| {
+        let p = format!("{p}_");
+        model.coordinates().iter().any(|c| c.starts_with(&p))
+            || model.params.iter().any(|q| q.name.starts_with(&p))
+    };
+    let mut prefix = base.to_string();
+    while taken(&prefix) {
+        prefix.push('_');
+    }
+    prefix
 }
 
 /// Names that do not clash with the model's.
@@ -244,6 +262,10 @@ struct Ctx<'m> {
     r: Vec<Symbol>,
     /// Invariant expressions in body form (see [`Ctx::invariance`]).
     body: rustc_hash::FxHashMap<ExprId, ExprId>,
+    /// Closed or implicit connections.
+    form: Form,
+    /// The implicit objects defined so far.
+    implicits: Implicits,
 }
 
 impl Ctx<'_> {
@@ -445,7 +467,12 @@ fn neg(cas: &mut Cas, m: &Matrix) -> Result<Matrix, CasError> {
 /// Reduces a model, with the compact presentation of every expression
 /// for reports ([`Reduction::text`]).
 pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
-    let mut red = reduce_unpresented(model)?;
+    reduce_with(model, Form::Auto)
+}
+
+/// [`reduce`] with connections in the given form.
+pub fn reduce_with(model: &Model, form: Form) -> Result<Reduction, ReduceError> {
+    let mut red = reduce_unpresented_with(model, form)?;
     red.present()?;
     Ok(red)
 }
@@ -454,7 +481,13 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
 /// print the objects (code generation, the interpreter); [`Reduction::text`]
 /// then prints canonical forms.
 pub fn reduce_unpresented(model: &Model) -> Result<Reduction, ReduceError> {
+    reduce_unpresented_with(model, Form::Auto)
+}
+
+/// [`reduce_unpresented`] with connections in the given form.
+pub fn reduce_unpresented_with(model: &Model, form: Form) -> Result<Reduction, ReduceError> {
     let mut cx = Ctx::new(model)?;
+    cx.form = form;
     let constraints: Vec<ExprId> = model.constraints.iter().map(|c| c.expr).collect();
     cx.check_invariance(&constraints)?;
     let mut red = Reduction::empty(&cx);
@@ -473,6 +506,7 @@ pub fn reduce_unpresented(model: &Model) -> Result<Reduction, ReduceError> {
     red.equations = equations(&mut cx, &mut red, inertia_inv, kinematic)?;
     red.group = cx.group;
     red.cas = cx.cas;
+    red.implicits = cx.implicits;
     Ok(red)
 }
 
@@ -506,7 +540,44 @@ impl<'m> Ctx<'m> {
             rdot: model.shape_symbols(1),
             r: model.shape_symbols(0),
             body: Default::default(),
+            form: Form::Auto,
+            implicits: Implicits::default(),
         })
+    }
+
+    /// Whether a symmetric matrix in the shape and the parameters is
+    /// positive definite at one of a few sample shapes (parameters at their
+    /// defaults): an implicit connection's matrix that fails everywhere is
+    /// singular identically.
+    fn definite_somewhere(&mut self, m: &Matrix) -> Result<bool, ReduceError> {
+        let n = m.rows();
+        let model = self.model;
+        for k in 0..4 {
+            let env = |s: &Symbol| {
+                if s.primes != 0 {
+                    return None;
+                }
+                if let Some(p) = model.params.iter().find(|p| *p.name == *s.name) {
+                    return Some(p.default);
+                }
+                let i = model.shape_coords.iter().position(|c| *c == *s.name)?;
+                Some(0.3 + 0.7 * k as f64 + 0.37 * i as f64)
+            };
+            let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
+            let mut ok = true;
+            for i in 0..n {
+                for j in 0..n {
+                    match self.cas.eval(m.get(i, j), &env) {
+                        Ok(v) => a[(i, j)] = v,
+                        Err(_) => ok = false,
+                    }
+                }
+            }
+            if ok && a.cholesky().is_some() {
+                return Ok(true);
+            }
+        }
+        Ok(false)
     }
 
     /// The body and shape velocities, the variables of the quadratic forms.
@@ -577,14 +648,19 @@ impl Reduction {
                 xi: Vec::new(),
                 staged: Vec::new(),
             },
+            implicits: Implicits::default(),
         }
     }
 }
 
 /// The kinetic objects of a Lagrangian `l`: the reduced Lagrangian, `I_loc`,
 /// `B`, the shape metrics, `A_mech`, the potential and the momenta; returns
-/// `I_loc⁻¹`.
-fn kinetic(cx: &mut Ctx<'_>, red: &mut Reduction, l: ExprId) -> Result<Matrix, ReduceError> {
+/// `I_loc⁻¹` (or that it is implicit).
+fn kinetic(
+    cx: &mut Ctx<'_>,
+    red: &mut Reduction,
+    l: ExprId,
+) -> Result<InertiaInverse, ReduceError> {
     let (model, n, m_dim, vars) = (cx.model, cx.group.dim(), cx.r.len(), cx.vars());
     let (xi, rdot) = (cx.xi.clone(), cx.rdot.clone());
     let lr = cx.at_identity(l)?;
@@ -592,38 +668,78 @@ fn kinetic(cx: &mut Ctx<'_>, red: &mut Reduction, l: ExprId) -> Result<Matrix, R
     let i_loc = block(&h, 0..n, 0..n);
     let b = block(&h, 0..n, n..n + m_dim);
     let ms = block(&h, n..n + m_dim, n..n + m_dim);
-    let inv =
-        match i_loc.inverse(&mut cx.cas) {
-            Ok(i) => i,
-            Err(CasError::Singular) => return fail(
-                "the locked inertia tensor is singular: some group direction carries no inertia",
-                Some("every group coordinate must move some mass or inertia in the Lagrangian"),
-            ),
-            Err(e) => return Err(e.into()),
-        };
-    let a = inv.mul(&mut cx.cas, &b)?;
-    // m − Bᵀ A = (d m − Bᵀ adj B) / d with d = det I and adj = d I⁻¹:
-    // the numerator is a trigonometric polynomial (a cheap canonical
-    // form), and each entry is cancelled once.
-    let d = i_loc.det(&mut cx.cas)?;
-    let adj = inv.scale(&mut cx.cas, d)?;
-    let mut rsm_data = Vec::with_capacity(m_dim * m_dim);
-    for i in 0..m_dim {
-        for j in 0..m_dim {
-            let mut terms = vec![cx.cas.mul2(d, ms.get(i, j))];
-            for k in 0..n {
-                for l in 0..n {
-                    let p = cx.cas.mul(&[b.get(k, i), adj.get(k, l), b.get(l, j)]);
+    let singular = || {
+        fail(
+            "the locked inertia tensor is singular: some group direction carries no inertia",
+            Some("every group coordinate must move some mass or inertia in the Lagrangian"),
+        )
+    };
+    let (a, rsm, inverse) = if cx.form.prefers_implicit(&cx.cas, &i_loc, &b) {
+        if !cx.definite_somewhere(&i_loc)? {
+            return singular();
+        }
+        let prefix = fresh_prefix(model, "A");
+        let a = cx.implicits.define(
+            &mut cx.cas,
+            ["A_mech", "I_loc", "B"],
+            &prefix,
+            &model.group_coords,
+            &model.shape_coords,
+            i_loc.clone(),
+            b.clone(),
+        );
+        // m − Bᵀ A, in A's unknowns.
+        let mut rsm_data = Vec::with_capacity(m_dim * m_dim);
+        for i in 0..m_dim {
+            for j in 0..m_dim {
+                let mut terms = vec![ms.get(i, j)];
+                for k in 0..n {
+                    let p = cx.cas.mul2(b.get(k, i), a.get(k, j));
                     terms.push(cx.cas.neg(p));
                 }
+                let e = cx.cas.add(&terms);
+                rsm_data.push(cx.simp(e)?);
             }
-            let num = cx.cas.add(&terms);
-            let num = cx.simp(num)?;
-            let e = cx.cas.div(num, d);
-            rsm_data.push(cx.simp(e)?);
         }
-    }
-    let rsm = Matrix::new(m_dim, m_dim, rsm_data);
+        (
+            a,
+            Matrix::new(m_dim, m_dim, rsm_data),
+            InertiaInverse::Implicit,
+        )
+    } else {
+        let inv = match i_loc.inverse(&mut cx.cas) {
+            Ok(i) => i,
+            Err(CasError::Singular) => return singular(),
+            Err(e) => return Err(e.into()),
+        };
+        let a = inv.mul(&mut cx.cas, &b)?;
+        // m − Bᵀ A = (d m − Bᵀ adj B) / d with d = det I and adj = d I⁻¹:
+        // the numerator is a trigonometric polynomial (a cheap canonical
+        // form), and each entry is cancelled once.
+        let d = i_loc.det(&mut cx.cas)?;
+        let adj = inv.scale(&mut cx.cas, d)?;
+        let mut rsm_data = Vec::with_capacity(m_dim * m_dim);
+        for i in 0..m_dim {
+            for j in 0..m_dim {
+                let mut terms = vec![cx.cas.mul2(d, ms.get(i, j))];
+                for k in 0..n {
+                    for l in 0..n {
+                        let p = cx.cas.mul(&[b.get(k, i), adj.get(k, l), b.get(l, j)]);
+                        terms.push(cx.cas.neg(p));
+                    }
+                }
+                let num = cx.cas.add(&terms);
+                let num = cx.simp(num)?;
+                let e = cx.cas.div(num, d);
+                rsm_data.push(cx.simp(e)?);
+            }
+        }
+        (
+            a,
+            Matrix::new(m_dim, m_dim, rsm_data),
+            InertiaInverse::Closed(inv),
+        )
+    };
     let xs: Vec<ExprId> = xi.iter().map(|s| cx.cas.symbol(s.clone())).collect();
     let rds: Vec<ExprId> = rdot.iter().map(|s| cx.cas.symbol(s.clone())).collect();
     let ix = mat_vec(&mut cx.cas, &i_loc, &xs);
@@ -655,7 +771,14 @@ fn kinetic(cx: &mut Ctx<'_>, red: &mut Reduction, l: ExprId) -> Result<Matrix, R
     red.mechanical_connection = Some(a);
     red.body_momentum = Some(p);
     red.spatial_momentum = Some(j);
-    Ok(inv)
+    Ok(inverse)
+}
+
+/// `I_loc⁻¹`, in closed form or implicit (`I_loc⁻¹ p` is then one more
+/// implicit object).
+enum InertiaInverse {
+    Closed(Matrix),
+    Implicit,
 }
 
 /// The dissipative objects of a Rayleigh function `rf`: the reduced
@@ -680,14 +803,47 @@ fn dissipation(cx: &mut Ctx<'_>, red: &mut Reduction, rf: ExprId) -> Result<(), 
         let nd = cx.cas.neg(d);
         f.push(cx.simp(nd)?);
     }
-    let det = vh.det(&mut cx.cas)?;
-    if !cx.is_zero(det)? {
-        let inv = vh.inverse(&mut cx.cas)?;
-        red.stokes_connection = Some(inv.mul(&mut cx.cas, &c)?);
-        if let Some(i_loc) = &red.locked_inertia {
-            let rt = i_loc.mul(&mut cx.cas, &inv)?;
-            red.reynolds_eigenvalues = Some(eigenvalues(cx, &rt)?);
-            red.reynolds_tensor = Some(rt);
+    if cx.form.prefers_implicit(&cx.cas, &vh, &c) {
+        if cx.definite_somewhere(&vh)? {
+            let model = cx.model;
+            let prefix = fresh_prefix(model, "As");
+            let a = cx.implicits.define(
+                &mut cx.cas,
+                ["A_Stokes", "V_hess", "C"],
+                &prefix,
+                &model.group_coords,
+                &model.shape_coords,
+                vh.clone(),
+                c.clone(),
+            );
+            red.stokes_connection = Some(a);
+            if let Some(i_loc) = red.locked_inertia.clone() {
+                // I_loc V_hess⁻¹ = (V_hess⁻¹ I_loc)ᵀ, both being symmetric.
+                let prefix = fresh_prefix(model, "Re");
+                let x = cx.implicits.define(
+                    &mut cx.cas,
+                    ["(I_loc V_hess⁻¹)ᵀ", "V_hess", "I_loc"],
+                    &prefix,
+                    &model.group_coords,
+                    &model.group_coords,
+                    vh.clone(),
+                    i_loc,
+                );
+                let rt = x.transpose();
+                red.reynolds_eigenvalues = Some(eigenvalues(cx, &rt)?);
+                red.reynolds_tensor = Some(rt);
+            }
+        }
+    } else {
+        let det = vh.det(&mut cx.cas)?;
+        if !cx.is_zero(det)? {
+            let inv = vh.inverse(&mut cx.cas)?;
+            red.stokes_connection = Some(inv.mul(&mut cx.cas, &c)?);
+            if let Some(i_loc) = &red.locked_inertia {
+                let rt = i_loc.mul(&mut cx.cas, &inv)?;
+                red.reynolds_eigenvalues = Some(eigenvalues(cx, &rt)?);
+                red.reynolds_tensor = Some(rt);
+            }
         }
     }
     red.viscosity_tensor = Some(neg(&mut cx.cas, &vh)?);
@@ -880,7 +1036,7 @@ fn constrained_fiber(
 fn curvatures(
     cx: &mut Ctx<'_>,
     red: &mut Reduction,
-    inertia_inv: Option<&Matrix>,
+    inertia_inv: Option<&InertiaInverse>,
 ) -> Result<(), ReduceError> {
     let m_dim = cx.r.len();
     let conns = [
@@ -895,9 +1051,12 @@ fn curvatures(
         if let Some(a) = conn {
             if m_dim >= 2 {
                 let c = match (name, &red.locked_inertia, inertia_inv, &red.coupling) {
-                    (Connection::Mechanical, Some(i), Some(inv), Some(b)) => {
-                        mechanical_curvature(cx, i, inv, b, &a)?
-                    }
+                    (
+                        Connection::Mechanical,
+                        Some(i),
+                        Some(InertiaInverse::Closed(inv)),
+                        Some(b),
+                    ) => mechanical_curvature(cx, i, inv, b, &a)?,
                     _ => curvature(cx, &a)?,
                 };
                 red.curvature.insert(name, c);
@@ -960,7 +1119,11 @@ impl Reduction {
     fn present(&mut self) -> Result<(), ReduceError> {
         for e in self.expressions() {
             if !self.shown.contains_key(&e) {
-                let p = self.cas.present(e)?;
+                // A form too large to rework is shown canonical.
+                let p = match self.cas.present(e) {
+                    Err(CasError::TooLarge(_)) => e,
+                    p => p?,
+                };
                 self.shown.insert(e, p);
             }
         }
@@ -983,12 +1146,13 @@ impl Reduction {
 fn eigenvalues(cx: &mut Ctx<'_>, m: &Matrix) -> Result<Eigenvalues, ReduceError> {
     let n = m.rows();
     let zero = cx.cas.zero();
-    let upper = (0..n).all(|i| (0..i).all(|j| m.get(i, j) == zero));
+    let implicit = m.entries().iter().any(|&e| cx.implicits.uses(&cx.cas, e));
+    let upper = !implicit && (0..n).all(|i| (0..i).all(|j| m.get(i, j) == zero));
     let lower = (0..n).all(|i| (i + 1..n).all(|j| m.get(i, j) == zero));
     if upper || lower {
         return Ok(Eigenvalues::Symbolic((0..n).map(|i| m.get(i, i)).collect()));
     }
-    if n == 2 {
+    if n == 2 && !implicit {
         // (tr ± sqrt(tr² − 4 det)) / 2
         let tr = cx.cas.add2(m.get(0, 0), m.get(1, 1));
         let det = m.det(&mut cx.cas)?;
@@ -1027,6 +1191,15 @@ fn eigenvalues(cx: &mut Ctx<'_>, m: &Matrix) -> Result<Eigenvalues, ReduceError>
                     .map(|(_, v)| *v)
             })
     };
+    let unknowns = cx
+        .implicits
+        .solve(&cx.cas, m.entries(), &env)
+        .map_err(|e| ReduceError {
+            message: format!("cannot evaluate the Reynolds tensor at the defaults: {e}"),
+            hint: None,
+            at: Vec::new(),
+        })?;
+    let env = |s: &Symbol| unknowns.get(s).copied().or_else(|| env(s));
     let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
     for i in 0..n {
         for j in 0..n {
@@ -1125,7 +1298,8 @@ fn mechanical_curvature(
     Ok(out)
 }
 
-/// `DA(∂_i, ∂_j) = ∂A_j/∂r^i − ∂A_i/∂r^j − [A_i, A_j]`.
+/// `DA(∂_i, ∂_j) = ∂A_j/∂r^i − ∂A_i/∂r^j − [A_i, A_j]` (an implicit
+/// connection's derivatives are implicit too).
 fn curvature(cx: &mut Ctx<'_>, a: &Matrix) -> Result<Curvature, ReduceError> {
     let m = a.cols();
     let mut out = Vec::new();
@@ -1138,8 +1312,8 @@ fn curvature(cx: &mut Ctx<'_>, a: &Matrix) -> Result<Curvature, ReduceError> {
             let rj = cx.r[j].clone();
             let mut v = Vec::with_capacity(a.rows());
             for k in 0..a.rows() {
-                let d1 = cx.cas.diff(aj[k], &ri);
-                let d2 = cx.cas.diff(ai[k], &rj);
+                let d1 = cx.implicits.diff(&mut cx.cas, aj[k], &ri)?;
+                let d2 = cx.implicits.diff(&mut cx.cas, ai[k], &rj)?;
                 let s = cx.cas.sub(d1, d2);
                 let s = cx.cas.sub(s, br[k]);
                 v.push(cx.simp(s)?);
@@ -1212,6 +1386,12 @@ fn torque_accelerations(
     if red.constraint_group_form.is_some() {
         return fail(
             "torque drives of constrained models are not supported: their shape equations carry the constraint multipliers",
+            Some("drive the shape by velocity or acceleration"),
+        );
+    }
+    if xi_map.iter().any(|&(_, e)| cx.implicits.uses(&cx.cas, e)) {
+        return fail(
+            "torque drives need the connection in closed form, and this model's is implicit (its closed form would be too large)",
             Some("drive the shape by velocity or acceleration"),
         );
     }
@@ -1443,12 +1623,12 @@ fn nonholonomic_motion(
 }
 
 /// Unconstrained motion with a Lagrangian: `ξ = −A_mech ṙ + I_loc⁻¹ p` and
-/// `ṗ = ad*_ξ p + F`.
+/// `ṗ = ad*_ξ p + F` (`I_loc⁻¹ p` implicit where `A_mech` is).
 fn mechanical_motion(
     cx: &mut Ctx<'_>,
     red: &Reduction,
     a: &Matrix,
-    inv: &Matrix,
+    inv: &InertiaInverse,
     xs: &[ExprId],
     rds: &[ExprId],
 ) -> Motion {
@@ -1459,7 +1639,32 @@ fn mechanical_motion(
         .map(|c| Symbol::new(&fresh(model, format!("p_{c}")), 0))
         .collect();
     let ps: Vec<ExprId> = momenta.iter().map(|p| cx.cas.symbol(p.clone())).collect();
-    let xi_e = connection_and_momentum(cx, a, inv, rds, &ps);
+    let ar = mat_vec(&mut cx.cas, a, rds);
+    let mp = match inv {
+        InertiaInverse::Closed(inv) => mat_vec(&mut cx.cas, inv, &ps),
+        InertiaInverse::Implicit => {
+            let (i_loc, n) = (red.locked_inertia.clone().expect("a Lagrangian"), ps.len());
+            let prefix = fresh_prefix(model, "W");
+            let w = cx.implicits.define(
+                &mut cx.cas,
+                ["w", "I_loc", "p"],
+                &prefix,
+                &model.group_coords,
+                &["p".to_string()],
+                i_loc,
+                Matrix::new(n, 1, ps.clone()),
+            );
+            w.entries().to_vec()
+        }
+    };
+    let xi_e: Vec<ExprId> = ar
+        .iter()
+        .zip(&mp)
+        .map(|(&a, &b)| {
+            let na = cx.cas.neg(a);
+            cx.cas.add2(na, b)
+        })
+        .collect();
     let ad = cx.group.ad_star(&mut cx.cas, xs, &ps);
     let pd: Vec<ExprId> = match &red.body_force {
         Some(f) => ad.iter().zip(f).map(|(&a, &b)| cx.cas.add2(a, b)).collect(),
@@ -1477,7 +1682,7 @@ type Motion = (Vec<Symbol>, Vec<ExprId>, Vec<ExprId>);
 fn body_motion(
     cx: &mut Ctx<'_>,
     red: &Reduction,
-    inertia_inv: Option<&Matrix>,
+    inertia_inv: Option<&InertiaInverse>,
     kinematic: Option<&Matrix>,
     xs: &[ExprId],
     rds: &[ExprId],
@@ -1513,7 +1718,7 @@ fn body_motion(
 fn equations(
     cx: &mut Ctx<'_>,
     red: &mut Reduction,
-    inertia_inv: Option<Matrix>,
+    inertia_inv: Option<InertiaInverse>,
     kinematic: Option<Matrix>,
 ) -> Result<Equations, ReduceError> {
     let model = cx.model;

@@ -139,6 +139,20 @@ fn objects<'a>(red: &'a Reduction) -> Vec<Object<'a>> {
     out
 }
 
+/// The implicit object whose unknowns are exactly `m`'s entries.
+fn implicit_block(red: &Reduction, m: &Matrix) -> Option<usize> {
+    let first = red.cas.arena().as_symbol(*m.entries().first()?)?;
+    let (b, _) = red.implicits.unknown(first)?;
+    let blk = &red.implicits.blocks[b];
+    let same = blk.unknowns.len() == m.entries().len()
+        && (0..m.rows()).all(|i| {
+            (0..m.cols()).all(|j| {
+                red.cas.arena().as_symbol(m.get(i, j)) == Some(&blk.unknowns[i * blk.cols() + j])
+            })
+        });
+    same.then_some(b)
+}
+
 fn matrix_text(red: &Reduction, m: &Matrix, indent: &str) -> String {
     let cells: Vec<Vec<String>> = (0..m.rows())
         .map(|i| (0..m.cols()).map(|j| red.text(m.get(i, j))).collect())
@@ -264,7 +278,38 @@ pub fn text(model: &Model, red: &Reduction) -> String {
                     let _ = writeln!(s, "  {label}: {}", red.text(e));
                 }
             }
-            Value::Matrix(m) => s.push_str(&matrix_text(red, m, "  ")),
+            Value::Matrix(m) => {
+                if let Some(b) = implicit_block(red, m) {
+                    let blk = &red.implicits.blocks[b];
+                    let _ = writeln!(
+                        s,
+                        "  implicit: {}, a {n}×{n} system solved where it is used",
+                        blk.equation,
+                        n = blk.matrix.rows()
+                    );
+                }
+                s.push_str(&matrix_text(red, m, "  "))
+            }
+        }
+    }
+    if !red.implicits.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nimplicit objects\n  (closed forms too large to be useful; each is solved by elimination on its symmetric positive definite matrix, and `--full` derives closed forms)"
+        );
+        for blk in &red.implicits.blocks {
+            let _ = writeln!(
+                s,
+                "  {}: {} ({}×{}, unknowns {} … {})",
+                blk.name,
+                blk.equation,
+                blk.rows(),
+                blk.cols(),
+                blk.unknowns
+                    .first()
+                    .map_or(String::new(), |u| u.to_string()),
+                blk.unknowns.last().map_or(String::new(), |u| u.to_string()),
+            );
         }
     }
     if let Some(e) = &red.reynolds_eigenvalues {

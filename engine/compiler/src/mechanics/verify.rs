@@ -404,18 +404,24 @@ pub fn verify(
     if has_momenta {
         for &gv in &gvel {
             let mut terms = Vec::new();
+            // Implicit objects depend on the shape and the momenta.
+            let imp = &mut red.implicits;
+            let diff =
+                |cas: &mut Cas, imp: &mut crate::mechanics::implicit::Implicits, s: &Symbol| {
+                    imp.diff(cas, gv, s).map_err(|e| e.to_string())
+                };
             for i in 0..ng {
-                let d = cas.diff(gv, &q[i]);
+                let d = diff(cas, imp, &q[i])?;
                 terms.push(cas.mul2(d, gvel[i]));
             }
             for (a, p) in momenta.iter().enumerate() {
-                let d = cas.diff(gv, p);
+                let d = diff(cas, imp, p)?;
                 terms.push(cas.mul2(d, red.momentum_rhs[a]));
             }
             for j in 0..nr {
-                let d = cas.diff(gv, &q[ng + j]);
+                let d = diff(cas, imp, &q[ng + j])?;
                 terms.push(cas.mul2(d, qd_e[ng + j]));
-                let d2 = cas.diff(gv, &qd[ng + j]);
+                let d2 = diff(cas, imp, &qd[ng + j])?;
                 let a = cas.symbol(rdd[j].clone());
                 terms.push(cas.mul2(d2, a));
             }
@@ -452,6 +458,10 @@ pub fn verify(
             env.set(u.clone(), rng.sym());
         }
         env.set(Symbol::new("t", 0), rng.sym());
+        let unknowns = red.implicits.solve_all(cas, &|s| env.get(s))?;
+        for (s, v) in unknowns {
+            env.set(s, v);
+        }
         // Group velocities from the reduced ξ.
         let gv: Vec<f64> = gvel
             .iter()

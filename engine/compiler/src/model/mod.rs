@@ -10,6 +10,7 @@
 //! homogeneous in the velocities. The language itself is documented in
 //! `models/README.md`.
 
+pub mod chain;
 pub mod check;
 pub mod load;
 

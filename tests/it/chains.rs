@@ -1,0 +1,289 @@
+//! n-link chains in SE(2), as `routh new chain` writes them, in every
+//! physics: they reduce, agree with their unreduced equations, and their
+//! implicit connections agree with closed forms, with central differences
+//! (curvature) and with differences of the right-hand side (Jacobian).
+//!
+//! `ROUTH_CHAINS_MAX=N` runs the reduced-against-unreduced check up to N
+//! links (6 in CI). Bases far from the middle link and at the centre of
+//! mass make every link's heading or position a sum of many joint angles,
+//! which the trigonometric normal form still expands into products (the
+//! cost grows exponentially there): in CI they run up to 4 links and 3
+//! links (inertial chains at the centre of mass up to 4).
+
+use routh::compile::{compile, Goal, Options, Source};
+use routh::mechanics::implicit::Form;
+use routh::mechanics::verify::verify;
+use routh::model::chain::{AddedMass, Base, Chain, Physics};
+use routh::nalgebra::{DMatrix, DVector};
+use routh::{Connection, Interpreted, Reduced};
+
+const PHYSICS: [Physics; 3] = [Physics::Inertial, Physics::Rft, Physics::Ellipse];
+
+fn chain(n: usize, physics: Physics, base: Base) -> Chain {
+    let mut c = Chain::new("chain", n, physics);
+    c.base = base;
+    // Unequal links, so that no symmetry hides a wrong index.
+    c.lengths = (0..n).map(|i| 1.0 + 0.25 * i as f64).collect();
+    c
+}
+
+fn compiled(c: &Chain, goal: Goal, form: Form) -> routh::compile::Compiled {
+    let text = c.model().expect("a valid chain");
+    compile(
+        Source::Text {
+            name: "chain.model",
+            text: &text,
+            dir: None,
+        },
+        &Options { goal, form },
+    )
+    .unwrap_or_else(|e| panic!("{c:?} does not compile: {e}\n{text}"))
+}
+
+fn max_links() -> usize {
+    std::env::var("ROUTH_CHAINS_MAX")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(6)
+}
+
+#[test]
+fn chains_agree_with_their_unreduced_equations() {
+    for physics in PHYSICS {
+        for n in 3..=max_links() {
+            let mut bases = vec![Base::Link(n.div_ceil(2))];
+            if n <= 4 {
+                bases.push(Base::Link(1));
+            }
+            if n <= 3 || (n <= 4 && physics == Physics::Inertial) {
+                bases.push(Base::CentreOfMass);
+            }
+            for base in bases {
+                let c = chain(n, physics, base);
+                let mut out = compiled(&c, Goal::Code, Form::Auto);
+                if n >= 4 {
+                    assert!(
+                        !out.reduction.implicits.is_empty(),
+                        "{n} links, {physics:?}: expected an implicit connection"
+                    );
+                }
+                let v = verify(&out.model, &mut out.reduction, 8, 5)
+                    .unwrap_or_else(|e| panic!("{n} links, {physics:?}, {base:?}: {e}"));
+                assert!(
+                    v.max_relative_error < 1e-9,
+                    "{n} links, {physics:?}, {base:?}: reduced and unreduced differ by {:e}",
+                    v.max_relative_error
+                );
+                if let Some(rate) = v.max_noether_rate {
+                    assert!(
+                        rate < 1e-9,
+                        "{n} links, {physics:?}: momentum rate {rate:e}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_three_link_kinematic_snake_is_determined_by_its_wheels() {
+    let c = chain(3, Physics::Wheels, Base::Link(2));
+    let mut out = compiled(&c, Goal::Code, Form::Auto);
+    assert!(
+        out.reduction.momenta.is_empty(),
+        "no momenta: ξ = −A_kin r'"
+    );
+    let v = verify(&out.model, &mut out.reduction, 20, 3).unwrap();
+    assert!(v.max_relative_error < 1e-9, "{v:?}");
+    // Four links would over-constrain the group.
+    let e = chain(4, Physics::Wheels, Base::Link(2))
+        .model()
+        .unwrap_err();
+    assert!(e.0.contains("three links"), "{e}");
+}
+
+/// A deterministic point in `[-1.2, 1.2]^k`.
+fn point(k: usize, seed: usize) -> DVector<f64> {
+    DVector::from_fn(k, |i, _| {
+        let x = ((seed * 7919 + i * 104_729) % 1000) as f64 / 1000.0;
+        2.4 * x - 1.2
+    })
+}
+
+fn close(a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64, what: &str) {
+    let scale = a.amax().max(b.amax()).max(1.0);
+    let d = (a - b).amax();
+    assert!(d <= tol * scale, "{what}: differ by {d:e}\n{a}\n{b}");
+}
+
+fn connection_of(sys: &Interpreted, physics: Physics, r: &DVector<f64>) -> DMatrix<f64> {
+    match physics {
+        Physics::Rft => sys.stokes_connection(r),
+        _ => sys.mechanical_connection(r),
+    }
+    .expect("the chain's connection")
+}
+
+fn which(physics: Physics) -> Connection {
+    match physics {
+        Physics::Rft => Connection::Stokes,
+        _ => Connection::Mechanical,
+    }
+}
+
+#[test]
+fn implicit_connections_agree_with_closed_forms() {
+    for physics in PHYSICS {
+        // The closed form of a three-link resistive-force chain is too
+        // large to derive (the failure implicit connections remove).
+        // So is that of a three-link ellipse chain.
+        let cases: &[(usize, Base)] = match physics {
+            Physics::Rft => &[(2, Base::Link(1)), (2, Base::CentreOfMass)],
+            Physics::Ellipse => &[(2, Base::Link(1)), (2, Base::Link(2))],
+            _ => &[
+                (2, Base::Link(1)),
+                (3, Base::Link(2)),
+                (3, Base::Link(1)),
+                (3, Base::CentreOfMass),
+            ],
+        };
+        for &(n, base) in cases {
+            let c = chain(n, physics, base);
+            let closed = compiled(&c, Goal::Code, Form::Closed);
+            let implicit = compiled(&c, Goal::Code, Form::Implicit);
+            assert!(closed.reduction.implicits.is_empty());
+            assert!(!implicit.reduction.implicits.is_empty());
+            let a = Interpreted::from_compiled(&closed).unwrap();
+            let b = Interpreted::from_compiled(&implicit).unwrap();
+            let what = |s: &str| format!("{n} links, {physics:?}, {base:?}: {s}");
+            let (nx, nu) = (a.info().state.len(), a.info().inputs.len());
+            for seed in 0..5 {
+                let r = point(n - 1, seed);
+                close(
+                    &connection_of(&a, physics, &r),
+                    &connection_of(&b, physics, &r),
+                    1e-10,
+                    &what("connection"),
+                );
+                if n >= 3 {
+                    let (i, j) = (0, 1);
+                    let da = a.curvature(which(physics), &r, i, j).unwrap();
+                    let db = b.curvature(which(physics), &r, i, j).unwrap();
+                    close(
+                        &DMatrix::from_column_slice(3, 1, da.as_slice()),
+                        &DMatrix::from_column_slice(3, 1, db.as_slice()),
+                        1e-9,
+                        &what("curvature"),
+                    );
+                }
+                let (x, u) = (point(nx, seed + 11), point(nu, seed + 23));
+                let fa = a.rhs(0.3, &x, &u);
+                let fb = b.rhs(0.3, &x, &u);
+                close(
+                    &DMatrix::from_column_slice(nx, 1, fa.as_slice()),
+                    &DMatrix::from_column_slice(nx, 1, fb.as_slice()),
+                    1e-10,
+                    &what("rhs"),
+                );
+                close(
+                    &a.jacobian(0.3, &x, &u),
+                    &b.jacobian(0.3, &x, &u),
+                    1e-9,
+                    &what("jacobian"),
+                );
+            }
+        }
+    }
+}
+
+/// `[a, b]` of se(2) in routh's convention (`[e_y, e_θ] = e_x`,
+/// `[e_x, e_θ] = −e_y`).
+fn bracket(a: &[f64], b: &[f64]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], 0.0]
+}
+
+#[test]
+fn implicit_curvature_is_the_exterior_derivative_of_the_connection() {
+    for physics in PHYSICS {
+        let n = 5;
+        let c = chain(n, physics, Base::Link(3));
+        let out = compiled(&c, Goal::Code, Form::Auto);
+        assert!(!out.reduction.implicits.is_empty());
+        let sys = Interpreted::from_compiled(&out).unwrap();
+        let h = 1e-5;
+        for seed in 0..3 {
+            let r = point(n - 1, seed);
+            let a = connection_of(&sys, physics, &r);
+            // ∂A/∂r_k by central differences.
+            let d: Vec<DMatrix<f64>> = (0..n - 1)
+                .map(|k| {
+                    let (mut rp, mut rm) = (r.clone(), r.clone());
+                    rp[k] += h;
+                    rm[k] -= h;
+                    (connection_of(&sys, physics, &rp) - connection_of(&sys, physics, &rm))
+                        / (2.0 * h)
+                })
+                .collect();
+            for i in 0..n - 1 {
+                for j in i + 1..n - 1 {
+                    let br = bracket(a.column(i).as_slice(), a.column(j).as_slice());
+                    let want: Vec<f64> = (0..3)
+                        .map(|g| d[i][(g, j)] - d[j][(g, i)] - br[g])
+                        .collect();
+                    let got = sys.curvature(which(physics), &r, i, j).unwrap();
+                    close(
+                        &DMatrix::from_column_slice(3, 1, got.as_slice()),
+                        &DMatrix::from_column_slice(3, 1, &want),
+                        1e-6,
+                        &format!("{physics:?} DA({i}, {j})"),
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_rotational_added_mass_follows_its_convention() {
+    let mut c = chain(3, Physics::Ellipse, Base::Link(2));
+    let classical = c.model().unwrap();
+    c.added_mass = AddedMass::Sysplotter;
+    let sysplotter = c.model().unwrap();
+    assert!(
+        classical.contains("rho_f*pi*(1 - aspect^2)^2*L_1^4/128"),
+        "{classical}"
+    );
+    assert!(
+        sysplotter.contains("rho_f*(1 - aspect^2)^2*L_1^4/16"),
+        "{sysplotter}"
+    );
+}
+
+#[test]
+fn bad_chains_are_refused_with_the_setting_at_fault() {
+    let mut c = Chain::new("c", 3, Physics::Inertial);
+    c.base = Base::Link(4);
+    assert!(c.model().unwrap_err().0.contains("link:4"));
+    let mut c = Chain::new("c", 3, Physics::Rft);
+    c.drag_ratio = f64::NAN;
+    assert!(c.model().unwrap_err().0.contains("--drag-ratio"));
+    let c = Chain::new("c", 1, Physics::Rft);
+    assert!(c.model().unwrap_err().0.contains("two links"));
+    let mut c = Chain::new("c", 3, Physics::Ellipse);
+    c.aspect = 2.0;
+    assert!(c.model().unwrap_err().0.contains("--aspect"));
+}
+
+#[test]
+fn the_three_link_swimmers_reports() {
+    // Purcell's swimmer (resistive force, drag ratio 2) and the
+    // three-ellipse swimmer, both framed on the middle link: their
+    // connections are implicit, and the report says how each is defined.
+    for physics in [Physics::Rft, Physics::Ellipse] {
+        let c = Chain::new("swimmer", 3, physics);
+        let out = compiled(&c, Goal::Report, Form::Auto);
+        let text = routh::mechanics::report::text(&out.model, &out.reduction);
+        assert!(text.contains("implicit objects"), "{text}");
+        insta::assert_snapshot!(format!("chain3_{physics:?}").to_lowercase(), text);
+    }
+}
