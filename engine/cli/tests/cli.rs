@@ -1123,6 +1123,16 @@ fn new_chain_writes_a_model_that_derives() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("implicit: V_hess A_Stokes = C"), "{out}");
     assert!(out.contains("max relative error"), "{out}");
+    // The JSON names the implicit objects and their systems.
+    let doc = json_of(
+        &schema("derive"),
+        &["derive", path.to_str().unwrap(), "--format", "json"],
+    );
+    let implicit = doc["implicit"].as_array().expect("implicit objects");
+    assert_eq!(implicit[0]["name"], "A_Stokes");
+    assert_eq!(implicit[0]["unknowns"][0][0], "As_x_a_1");
+    assert_eq!(doc["objects"]["stokes_connection"][0][0], "As_x_a_1");
+    assert_eq!(implicit[0]["matrix"].as_array().unwrap().len(), 3);
     // A setting that makes no chain is a usage error naming it.
     let (code, _, err) = routh(&["new", "chain", "--links", "3", "--base", "link:7"]);
     assert_eq!(code, 2);

@@ -617,6 +617,35 @@ pub fn json(model: &Model, red: &Reduction) -> String {
         ),
     ]);
     let eq = &red.equations;
+    let mut fields = Vec::new();
+    let root_implicit = (!red.implicits.is_empty()).then(|| {
+        Json::Arr(
+            red.implicits
+                .blocks
+                .iter()
+                .map(|b| {
+                    let names = Json::Arr(
+                        (0..b.rows())
+                            .map(|i| {
+                                Json::strs(
+                                    b.unknowns[i * b.cols()..(i + 1) * b.cols()]
+                                        .iter()
+                                        .map(|u| u.to_string()),
+                                )
+                            })
+                            .collect(),
+                    );
+                    Json::Obj(vec![
+                        ("name".into(), Json::Str(b.name.clone())),
+                        ("equation".into(), Json::Str(b.equation.clone())),
+                        ("unknowns".into(), names),
+                        ("matrix".into(), jmatrix(red, Some(&b.matrix))),
+                        ("rhs".into(), jmatrix(red, Some(&b.rhs))),
+                    ])
+                })
+                .collect(),
+        )
+    });
     let root = Json::document(vec![
         ("model".into(), Json::Str(model.name.clone())),
         ("group".into(), Json::Str(model.group.name())),
@@ -642,25 +671,32 @@ pub fn json(model: &Model, red: &Reduction) -> String {
         ),
         ("case".into(), Json::Str(red.case.name().into())),
         ("objects".into(), objects),
-        (
-            "equations".into(),
-            Json::Obj(vec![
-                (
-                    "state".into(),
-                    Json::Arr(eq.state.iter().map(|s| Json::Str(s.to_string())).collect()),
-                ),
-                (
-                    "inputs".into(),
-                    Json::Arr(eq.inputs.iter().map(|s| Json::Str(s.to_string())).collect()),
-                ),
-                (
-                    "rhs".into(),
-                    Json::Arr(eq.rhs.iter().map(|&e| jexpr(red, e)).collect()),
-                ),
-            ]),
-        ),
     ]);
-    root.render()
+    let Json::Obj(mut top) = root else {
+        unreachable!("a document is an object")
+    };
+    if let Some(i) = root_implicit {
+        fields.push(("implicit".to_string(), i));
+    }
+    fields.push((
+        "equations".into(),
+        Json::Obj(vec![
+            (
+                "state".into(),
+                Json::Arr(eq.state.iter().map(|s| Json::Str(s.to_string())).collect()),
+            ),
+            (
+                "inputs".into(),
+                Json::Arr(eq.inputs.iter().map(|s| Json::Str(s.to_string())).collect()),
+            ),
+            (
+                "rhs".into(),
+                Json::Arr(eq.rhs.iter().map(|&e| jexpr(red, e)).collect()),
+            ),
+        ]),
+    ));
+    top.extend(fields);
+    Json::Obj(top).render()
 }
 
 fn latex_escape(s: &str) -> String {
