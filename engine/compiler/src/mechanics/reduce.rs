@@ -580,6 +580,34 @@ impl<'m> Ctx<'m> {
         Ok(false)
     }
 
+    /// Defines the implicit object `M⁻¹ R` (rows: the group's coordinates;
+    /// columns: the shape's, or the group's with `square`), its unknowns
+    /// prefixed by `prefix` made unique; `names` are those of `X`, `M`, `R`.
+    fn implicit(
+        &mut self,
+        names: [&str; 3],
+        prefix: &str,
+        square: bool,
+        m: &Matrix,
+        r: &Matrix,
+    ) -> Matrix {
+        let model = self.model;
+        let cols = match square {
+            true => &model.group_coords,
+            false => &model.shape_coords,
+        };
+        let prefix = fresh_prefix(model, prefix);
+        self.implicits.define(
+            &mut self.cas,
+            names,
+            &prefix,
+            &model.group_coords,
+            cols,
+            m.clone(),
+            r.clone(),
+        )
+    }
+
     /// The body and shape velocities, the variables of the quadratic forms.
     fn vars(&self) -> Vec<Symbol> {
         self.xi.iter().chain(&self.rdot).cloned().collect()
@@ -678,16 +706,7 @@ fn kinetic(
         if !cx.definite_somewhere(&i_loc)? {
             return singular();
         }
-        let prefix = fresh_prefix(model, "A");
-        let a = cx.implicits.define(
-            &mut cx.cas,
-            ["A_mech", "I_loc", "B"],
-            &prefix,
-            &model.group_coords,
-            &model.shape_coords,
-            i_loc.clone(),
-            b.clone(),
-        );
+        let a = cx.implicit(["A_mech", "I_loc", "B"], "A", false, &i_loc, &b);
         // m − Bᵀ A, in A's unknowns.
         let mut rsm_data = Vec::with_capacity(m_dim * m_dim);
         for i in 0..m_dim {
@@ -805,29 +824,16 @@ fn dissipation(cx: &mut Ctx<'_>, red: &mut Reduction, rf: ExprId) -> Result<(), 
     }
     if cx.form.prefers_implicit(&cx.cas, &vh, &c) {
         if cx.definite_somewhere(&vh)? {
-            let model = cx.model;
-            let prefix = fresh_prefix(model, "As");
-            let a = cx.implicits.define(
-                &mut cx.cas,
-                ["A_Stokes", "V_hess", "C"],
-                &prefix,
-                &model.group_coords,
-                &model.shape_coords,
-                vh.clone(),
-                c.clone(),
-            );
+            let a = cx.implicit(["A_Stokes", "V_hess", "C"], "As", false, &vh, &c);
             red.stokes_connection = Some(a);
             if let Some(i_loc) = red.locked_inertia.clone() {
                 // I_loc V_hess⁻¹ = (V_hess⁻¹ I_loc)ᵀ, both being symmetric.
-                let prefix = fresh_prefix(model, "Re");
-                let x = cx.implicits.define(
-                    &mut cx.cas,
+                let x = cx.implicit(
                     ["(I_loc V_hess⁻¹)ᵀ", "V_hess", "I_loc"],
-                    &prefix,
-                    &model.group_coords,
-                    &model.group_coords,
-                    vh.clone(),
-                    i_loc,
+                    "Re",
+                    true,
+                    &vh,
+                    &i_loc,
                 );
                 let rt = x.transpose();
                 red.reynolds_eigenvalues = Some(eigenvalues(cx, &rt)?);

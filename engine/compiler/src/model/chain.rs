@@ -165,18 +165,17 @@ impl Chain {
         Ok(())
     }
 
-    /// The heading of link `i` in the model's syntax.
-    fn heading(&self, i: usize) -> String {
+    /// The heading of link `i` in the model's syntax, `theta ± a_j`
+    /// (`prime` = `'`: its rate, `theta' ± a_j'`).
+    fn heading(&self, i: usize, prime: &str) -> String {
         let k = self.base_link();
-        let mut s = String::from("theta");
-        if i > k {
-            for j in k..i {
-                let _ = write!(s, " + a_{j}");
-            }
-        } else {
-            for j in i..k {
-                let _ = write!(s, " - a_{j}");
-            }
+        let mut s = format!("theta{prime}");
+        let (sign, joints) = match i > k {
+            true => ('+', k..i),
+            false => ('-', i..k),
+        };
+        for j in joints {
+            let _ = write!(s, " {sign} a_{j}{prime}");
         }
         s
     }
@@ -267,7 +266,7 @@ impl Chain {
             "\n# Link headings and the midpoints relative to link {k}'s."
         );
         for i in 1..=n {
-            let _ = writeln!(s, "vector e_{i} = rot({}, (1, 0))", self.heading(i));
+            let _ = writeln!(s, "vector e_{i} = rot({}, (1, 0))", self.heading(i, ""));
         }
         let _ = writeln!(s, "vector d_{k} = (0, 0)");
         for i in k + 1..=n {
@@ -313,7 +312,7 @@ impl Chain {
         }
         let _ = writeln!(s);
         for i in 1..=n {
-            let h = self.heading(i);
+            let h = self.heading(i, "");
             match self.physics {
                 Physics::Inertial | Physics::Wheels => {
                     let _ = writeln!(
@@ -336,7 +335,7 @@ impl Chain {
                     let _ = writeln!(s, "}}");
                 }
                 Physics::Rft => {
-                    let rate = self.rate(i);
+                    let rate = self.heading(i, "'");
                     let _ = writeln!(
                         s,
                         "damping c*L_{i} on dot(p_{i}', e_{i})         # along link {i}"
@@ -356,22 +355,6 @@ impl Chain {
             }
         }
         Ok(s)
-    }
-
-    /// The rotation rate of link `i`, `θ' ± a_j'`.
-    fn rate(&self, i: usize) -> String {
-        let k = self.base_link();
-        let mut s = String::from("theta'");
-        if i > k {
-            for j in k..i {
-                let _ = write!(s, " + a_{j}'");
-            }
-        } else {
-            for j in i..k {
-                let _ = write!(s, " - a_{j}'");
-            }
-        }
-        s
     }
 }
 
