@@ -396,6 +396,54 @@ def m_three_link_swimmer():
     return M
 
 
+def m_chain(n, physics):
+    """The chain `routh new chain --links N --physics PHYSICS` writes (unit
+    links, the frame on the middle link), term for term: joint angles
+    a_i = theta_(i+1) - theta_i, links tail (1) to head (n)."""
+    shape = ["a_%d" % i for i in range(1, n)]
+    M = Model("chain%d_%s" % (n, physics), "SE2", ["x", "y", "theta"], shape)
+    L = [M.params(**{"L_%d" % i: 1.0}) for i in range(1, n + 1)]
+    if physics == "rft":
+        c, k = M.params(c=1.0, k=2.0)
+    elif physics == "ellipse":
+        aspect, rho, rho_f = M.params(aspect=Rational(1, 10), rho=1.0, rho_f=1.0)
+    else:
+        rho = M.params(rho=1.0)
+    x, y, theta = M.q("x y theta")
+    a = [M.sym[s_] for s_ in shape]
+    K = (n + 1) // 2
+    head = {K: theta}
+    for i in range(K + 1, n + 1):
+        head[i] = head[i - 1] + a[i - 2]
+    for i in range(K - 1, 0, -1):
+        head[i] = head[i + 1] - a[i - 1]
+    e = {i: rot(head[i], (1, 0)) for i in range(1, n + 1)}
+    d = {K: (0, 0)}
+    for i in range(K + 1, n + 1):
+        d[i] = vadd(vadd(d[i - 1], (L[i - 2] / 2 * e[i - 1][0], L[i - 2] / 2 * e[i - 1][1])),
+                    (L[i - 1] / 2 * e[i][0], L[i - 1] / 2 * e[i][1]))
+    for i in range(K - 1, 0, -1):
+        d[i] = vadd(vadd(d[i + 1], (-L[i] / 2 * e[i + 1][0], -L[i] / 2 * e[i + 1][1])),
+                    (-L[i - 1] / 2 * e[i][0], -L[i - 1] / 2 * e[i][1]))
+    for i in range(1, n + 1):
+        p_i = (x + d[i][0], y + d[i][1])
+        Li = L[i - 1]
+        if physics in ("inertial", "wheels"):
+            M.body(at=p_i, angle=head[i], mass=rho * Li, inertia=rho * Li ** 3 / 12)
+        elif physics == "ellipse":
+            M.body(at=p_i, angle=head[i],
+                   mass=rho * pi * aspect * Li ** 2 / 4,
+                   inertia=rho * pi * aspect * (1 + aspect ** 2) * Li ** 4 / 64,
+                   added_mass=(rho_f * pi * aspect ** 2 * Li ** 2 / 4, rho_f * pi * Li ** 2 / 4,
+                               rho_f * pi * (1 - aspect ** 2) ** 2 * Li ** 4 / 128))
+        else:
+            v = M.dt(p_i)
+            M.damping(c * Li, dot(v, e[i]))
+            M.damping(k * c * Li, cross(e[i], v))
+            M.damping(k * c * Li ** 3 / 12, M.dt(head[i]))
+    return M
+
+
 MODELS = {
     "three_link_swimmer": m_three_link_swimmer,
     "beanie": m_beanie,
@@ -763,6 +811,10 @@ def main(argv):
     name = a.model.rsplit("/", 1)[-1]
     if name.endswith(".model"):
         name = name[: -len(".model")]
+    import re
+    chain = re.fullmatch(r"chain(\d+)_(inertial|rft|ellipse)", name)
+    if chain:
+        MODELS[name] = lambda: m_chain(int(chain.group(1)), chain.group(2))
     if name not in MODELS:
         raise SystemExit("unknown model %r; known: %s" % (name, ", ".join(MODELS)))
     t1 = time.perf_counter()

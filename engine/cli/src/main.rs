@@ -68,6 +68,12 @@ enum Command {
         /// numerically where it is used).
         #[arg(long)]
         full: bool,
+        /// Evaluate every object at a shape point, `NAME=VALUE` for a shape
+        /// coordinate (unset ones are 0) or a parameter (repeatable): the
+        /// objects of the shape alone print as numbers, implicit ones
+        /// solved there.
+        #[arg(long, value_name = "NAME=VALUE")]
+        at: Vec<String>,
     },
     /// Write a new model file.
     New {
@@ -481,16 +487,63 @@ fn run(cli: Cli) -> Result<String, Failure> {
             verify,
             format,
             full,
+            at,
         } => {
             let form = if full { Form::Closed } else { Form::Auto };
+            let mut point = Vec::new();
+            for a in &at {
+                let (name, value) = a.split_once('=').ok_or_else(|| {
+                    Failure::Usage(format!("error: --at `{a}` is not of the form NAME=VALUE"))
+                })?;
+                let v: f64 = value
+                    .trim()
+                    .parse()
+                    .ok()
+                    .filter(|v: &f64| v.is_finite())
+                    .ok_or_else(|| {
+                        Failure::Usage(format!(
+                            "error: --at `{a}`: `{}` is not a finite number",
+                            value.trim()
+                        ))
+                    })?;
+                point.push((name.trim().to_string(), v));
+            }
             let c = compile_with(&model, Goal::Report, form).map_err(|e| match e {
                 CompileError::Model(d) => Failure::Model(d.to_string()),
                 e => Failure::Runtime(e.to_string()),
             })?;
             let (m, mut red) = (c.model, c.reduction);
+            let evaluated = match at.is_empty() {
+                true => None,
+                false => Some(
+                    red.evaluate_at(&m, &point)
+                        .map_err(|e| Failure::Usage(format!("error: --at: {e}")))?,
+                ),
+            };
             let mut out = match format {
-                ReportFormat::Text => routh_compiler::mechanics::report::text(&m, &red),
-                ReportFormat::Latex => routh_compiler::mechanics::report::latex(&m, &red),
+                ReportFormat::Text => {
+                    let mut t = routh_compiler::mechanics::report::text(&m, &red);
+                    if let Some(values) = &evaluated {
+                        let at: Vec<String> =
+                            values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+                        t = format!(
+                            "at {} (objects of the shape alone as numbers)\n{t}",
+                            at.join(", ")
+                        );
+                    }
+                    t
+                }
+                ReportFormat::Latex => {
+                    let t = routh_compiler::mechanics::report::latex(&m, &red);
+                    match &evaluated {
+                        Some(values) => {
+                            let at: Vec<String> =
+                                values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+                            format!("% at {}\n{t}", at.join(", "))
+                        }
+                        None => t,
+                    }
+                }
                 ReportFormat::Json => routh_compiler::mechanics::report::json(&m, &red),
             };
             if let Some(states) = verify {

@@ -1091,12 +1091,17 @@ fn the_schemas_reject_what_routh_does_not_print() {
         mutate(&mut bad);
         assert!(!gait.is_valid(&bad), "{what} passed");
     }
-    // The derive report: a matrix entry that is not an expression.
+    // The derive report: a matrix entry that is neither an expression nor
+    // (under --at) a number.
     let derive = schema("derive");
     let (_, out, _) = routh(&["derive", &model("beanie"), "--format", "json"]);
     let mut doc: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert!(derive.is_valid(&doc));
     doc["objects"]["locked_inertia"][0][0] = 1.into();
+    assert!(derive.is_valid(&doc));
+    doc["objects"]["locked_inertia"][0][0] = true.into();
+    assert!(!derive.is_valid(&doc));
+    doc["objects"]["locked_inertia"][0][0] = "".into();
     assert!(!derive.is_valid(&doc));
 }
 
@@ -1133,6 +1138,30 @@ fn new_chain_writes_a_model_that_derives() {
     assert_eq!(implicit[0]["unknowns"][0][0], "As_x_a_1");
     assert_eq!(doc["objects"]["stokes_connection"][0][0], "As_x_a_1");
     assert_eq!(implicit[0]["matrix"].as_array().unwrap().len(), 3);
+    // At a shape point the objects of the shape are numbers, the same in
+    // every format; an unknown name is refused.
+    let p = path.to_str().unwrap();
+    let at = ["--at", "a_1=0.3", "--at", "a_2=-0.2", "--at", "a_3=0.1"];
+    let doc = json_of(
+        &schema("derive"),
+        &[&["derive", p, "--format", "json"][..], &at[..]].concat(),
+    );
+    let a = doc["objects"]["stokes_connection"][2][0]
+        .as_f64()
+        .expect("a number");
+    let (code, text, err) = routh(&[&["derive", p][..], &at[..]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.starts_with("at a_1 = 0.3, a_2 = -0.2, a_3 = 0.1"),
+        "{text}"
+    );
+    assert!(text.contains(&format!("{a}")), "{a} in\n{text}");
+    let (code, _, err) = routh(&["derive", p, "--at", "b=1"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("`b` is neither a shape coordinate nor a parameter"),
+        "{err}"
+    );
     // A setting that makes no chain is a usage error naming it.
     let (code, _, err) = routh(&["new", "chain", "--links", "3", "--base", "link:7"]);
     assert_eq!(code, 2);

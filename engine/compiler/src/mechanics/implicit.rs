@@ -262,6 +262,23 @@ impl Implicits {
         self.solve_blocks(cas, (0..self.blocks.len()).collect(), env)
     }
 
+    /// The values of the unknowns of every object whose system evaluates
+    /// with `env` (objects in momenta are left out without them).
+    pub fn solve_where_defined(
+        &self,
+        cas: &Cas,
+        env: &dyn Fn(&Symbol) -> Option<f64>,
+    ) -> BTreeMap<Symbol, f64> {
+        let mut values: BTreeMap<Symbol, f64> = BTreeMap::new();
+        for b in 0..self.blocks.len() {
+            let lookup = |s: &Symbol| values.get(s).copied().or_else(|| env(s));
+            if let Ok(v) = self.solve_blocks(cas, vec![b], &lookup) {
+                values.extend(v);
+            }
+        }
+        values
+    }
+
     fn solve_blocks(
         &self,
         cas: &Cas,

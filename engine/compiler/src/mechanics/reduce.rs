@@ -1136,6 +1136,61 @@ impl Reduction {
         Ok(())
     }
 
+    /// Evaluates every object at a point of shape space: each expression
+    /// that depends on the shape and the parameters alone is shown as its
+    /// number (implicit objects solved there); the others (in velocities,
+    /// momenta, inputs) keep their form. `point` sets shape coordinates
+    /// (unset ones are 0) and parameters (unset ones keep their defaults);
+    /// returns every shape coordinate's and parameter's value, in the
+    /// model's order.
+    pub fn evaluate_at(
+        &mut self,
+        model: &Model,
+        point: &[(String, f64)],
+    ) -> Result<Vec<(String, f64)>, String> {
+        for (name, v) in point {
+            let known = model.shape_coords.iter().any(|c| c == name)
+                || model.params.iter().any(|p| p.name == *name);
+            if !known {
+                return Err(format!(
+                    "`{name}` is neither a shape coordinate nor a parameter of {}",
+                    model.name
+                ));
+            }
+            if !v.is_finite() {
+                return Err(format!("`{name}` = {v} is not a finite number"));
+            }
+        }
+        let given = |n: &str| point.iter().rev().find(|(k, _)| k == n).map(|(_, v)| *v);
+        let mut values: Vec<(String, f64)> = Vec::new();
+        for c in &model.shape_coords {
+            values.push((c.clone(), given(c).unwrap_or(0.0)));
+        }
+        for p in &model.params {
+            values.push((p.name.clone(), given(&p.name).unwrap_or(p.default)));
+        }
+        let env = |s: &Symbol| {
+            (s.primes == 0)
+                .then(|| values.iter().find(|(n, _)| **n == *s.name).map(|(_, v)| *v))
+                .flatten()
+        };
+        let unknowns = self.implicits.solve_where_defined(&self.cas, &env);
+        let env = |s: &Symbol| unknowns.get(s).copied().or_else(|| env(s));
+        for e in self.expressions() {
+            if let Ok(v) = self.cas.eval(e, &env) {
+                let shown = self.cas.symbol(Symbol::new(&number_text(v), 0));
+                self.shown.insert(e, shown);
+            }
+        }
+        Ok(values)
+    }
+
+    /// Whether an expression is shown as a number ([`Reduction::evaluate_at`]).
+    pub fn shown_number(&self, e: ExprId) -> Option<f64> {
+        let shown = *self.shown.get(&e)?;
+        self.cas.arena().as_symbol(shown)?.name.parse().ok()
+    }
+
     /// The compact text of an expression.
     pub fn text(&self, e: ExprId) -> String {
         self.cas.to_text(self.shown.get(&e).copied().unwrap_or(e))
@@ -1144,6 +1199,16 @@ impl Reduction {
     /// The compact LaTeX of an expression.
     pub fn latex(&self, e: ExprId) -> String {
         self.cas.to_latex(self.shown.get(&e).copied().unwrap_or(e))
+    }
+}
+
+/// A number with ten significant digits, as short as it prints.
+fn number_text(v: f64) -> String {
+    let rounded: f64 = format!("{v:.9e}").parse().unwrap_or(v);
+    match rounded.abs() {
+        0.0 => "0".to_string(),
+        a if (1e-4..1e10).contains(&a) => format!("{rounded}"),
+        _ => format!("{rounded:e}"),
     }
 }
 

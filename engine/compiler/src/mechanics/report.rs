@@ -522,7 +522,10 @@ impl Json {
 }
 
 fn jexpr(red: &Reduction, e: ExprId) -> Json {
-    Json::Str(red.text(e))
+    match red.shown_number(e) {
+        Some(v) => Json::Num(v),
+        None => Json::Str(red.text(e)),
+    }
 }
 
 fn jmatrix(red: &Reduction, m: Option<&Matrix>) -> Json {
