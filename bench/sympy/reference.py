@@ -689,7 +689,8 @@ def check(M, res, binary, npoints=5, seed=1):
     import json
     import random
     import subprocess
-    proc = subprocess.run([binary, "derive", "--format", "json", "models/%s.model" % M.name],
+    path = getattr(M, "path", None) or "models/%s.model" % M.name
+    proc = subprocess.run([binary, "derive", "--format", "json", path],
                           capture_output=True, text=True, check=True)
     ref = json.loads(proc.stdout)
     S = M.sym
@@ -819,6 +820,8 @@ def main(argv):
         raise SystemExit("unknown model %r; known: %s" % (name, ", ".join(MODELS)))
     t1 = time.perf_counter()
     M = MODELS[name]()
+    if a.model.endswith(".model"):
+        M.path = a.model
     res = derive(M)
     t_derive = time.perf_counter() - t1
     objs = res["objects"]

@@ -180,3 +180,67 @@ fn hash_consing_shares_equal_subtrees() {
     assert_eq!(a, b);
     assert_eq!(cas.len(), n);
 }
+
+#[test]
+fn an_angle_basis_keeps_the_normal_form_canonical() {
+    let s = |n: &str| Symbol::new(n, 0);
+    let mut cas = Cas::new();
+    // The angles of a three-joint chain's links: a + b + c, b + c, c.
+    let basis = vec![
+        vec![(s("a"), 1), (s("b"), 1), (s("c"), 1)],
+        vec![(s("b"), 1), (s("c"), 1)],
+        vec![(s("c"), 1)],
+    ];
+    assert!(cas.set_angle_basis(&basis));
+    let same = [
+        ("cos(a + b + c)", "cos(a)*cos(b + c) - sin(a)*sin(b + c)"),
+        (
+            "sin(a)",
+            "sin(a + b + c)*cos(b + c) - cos(a + b + c)*sin(b + c)",
+        ),
+        ("cos(b)^2 + sin(b)^2", "1"),
+        (
+            "sin(2*a + b)",
+            "2*sin(a)*cos(a)*cos(b) + (cos(a)^2 - sin(a)^2)*sin(b)",
+        ),
+        (
+            "cos(theta + c)*cos(b)",
+            "cos(theta)*cos(c)*cos(b) - sin(theta)*sin(c)*cos(b)",
+        ),
+        (
+            "1/(2 + cos(a + b))",
+            "1/(2 + cos(a)*cos(b) - sin(a)*sin(b))",
+        ),
+    ];
+    for (l, r) in same {
+        let (x, y) = (
+            parse_expr(&mut cas, l).unwrap(),
+            parse_expr(&mut cas, r).unwrap(),
+        );
+        let (cx, cy) = (cas.simplify(x).unwrap(), cas.simplify(y).unwrap());
+        assert_eq!(
+            cx,
+            cy,
+            "{l} = {r}: {} vs {}",
+            cas.to_text(cx),
+            cas.to_text(cy)
+        );
+    }
+    let differ = [
+        ("cos(a + b)", "cos(a - b)"),
+        ("sin(b + c)", "sin(b)*cos(c)"),
+    ];
+    for (l, r) in differ {
+        let (x, y) = (
+            parse_expr(&mut cas, l).unwrap(),
+            parse_expr(&mut cas, r).unwrap(),
+        );
+        assert!(!cas.equal(x, y).unwrap(), "{l} ≠ {r}");
+    }
+    // A basis that is not unimodular (a ± b: determinant −2) is refused.
+    let mut cas = Cas::new();
+    assert!(!cas.set_angle_basis(&[
+        vec![(s("a"), 1), (s("b"), 1)],
+        vec![(s("a"), 1), (s("b"), -1)]
+    ]));
+}

@@ -4,11 +4,10 @@
 //! (curvature) and with differences of the right-hand side (Jacobian).
 //!
 //! `ROUTH_CHAINS_MAX=N` runs the reduced-against-unreduced check up to N
-//! links (6 in CI). Bases far from the middle link and at the centre of
-//! mass make every link's heading or position a sum of many joint angles,
-//! which the trigonometric normal form still expands into products (the
-//! cost grows exponentially there): in CI they run up to 4 links and 3
-//! links (inertial chains at the centre of mass up to 4).
+//! links (6 in CI). A centre-of-mass frame with unequal links puts the
+//! parameters' sum `L_1 + … + L_n` in a denominator of every position,
+//! which costs the resistive-force and ellipse chains seconds from four
+//! links: in CI they run at three links (inertial chains up to N).
 
 use routh::compile::{compile, Goal, Options, Source};
 use routh::mechanics::implicit::Form;
@@ -51,11 +50,8 @@ fn max_links() -> usize {
 fn chains_agree_with_their_unreduced_equations() {
     for physics in PHYSICS {
         for n in 3..=max_links() {
-            let mut bases = vec![Base::Link(n.div_ceil(2))];
-            if n <= 4 {
-                bases.push(Base::Link(1));
-            }
-            if n <= 3 || (n <= 4 && physics == Physics::Inertial) {
+            let mut bases = vec![Base::Link(n.div_ceil(2)), Base::Link(1)];
+            if n <= 3 || physics == Physics::Inertial {
                 bases.push(Base::CentreOfMass);
             }
             for base in bases {

@@ -81,6 +81,9 @@ pub struct Cas {
     pub(crate) budget: Budget,
     /// Nesting of normal-form computations; the work budget restarts at 0.
     pub(crate) nf_depth: u32,
+    /// The angles whose sines and cosines are generators, when they are not
+    /// the symbols themselves ([`Cas::set_angle_basis`]).
+    pub(crate) angles: Option<normal::AngleBasis>,
 }
 
 impl Deref for Cas {

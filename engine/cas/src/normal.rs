@@ -130,7 +130,159 @@ impl RatFunc {
     }
 }
 
+/// A basis of the angles of trigonometric functions: integer combinations
+/// of some symbols, unimodular over them, so that every integer combination
+/// of those symbols is an integer combination of the basis angles, and the
+/// sines and cosines of the basis angles are algebraically independent.
+/// `cos(θ + a₁ + … + aₖ)` of an n-link chain is then one generator's
+/// function rather than a product expansion over every joint.
+#[derive(Clone, Debug)]
+pub(crate) struct AngleBasis {
+    /// The symbols the basis spans (`Sym` nodes), in order.
+    symbols: Vec<ExprId>,
+    /// Each basis angle's expression.
+    angles: Vec<ExprId>,
+    /// `symbols[i] = Σ_j inverse[i][j] · angles[j]`.
+    inverse: Vec<Vec<i64>>,
+}
+
 impl Cas {
+    /// Makes `forms` (each an integer combination of symbols) the angles
+    /// whose sines and cosines generate trigonometric expressions, in place
+    /// of the symbols they span. The forms must be unimodular over their
+    /// symbols (as many forms as symbols, an integer inverse); the
+    /// normal-form state is reset, so expressions simplified before are
+    /// simplified again in the new basis. Returns whether the basis was
+    /// taken (`false`: not unimodular, and nothing changed).
+    pub fn set_angle_basis(&mut self, forms: &[Vec<(Symbol, i64)>]) -> bool {
+        let mut symbols: Vec<Symbol> = forms.iter().flatten().map(|(s, _)| s.clone()).collect();
+        symbols.sort();
+        symbols.dedup();
+        let n = symbols.len();
+        if forms.len() != n || n == 0 {
+            return false;
+        }
+        // The integer matrix of the forms, and its inverse by exact
+        // elimination over the rationals.
+        let mut m = vec![vec![Q::zero(); 2 * n]; n];
+        for (r, f) in forms.iter().enumerate() {
+            for (sym, k) in f {
+                let c = symbols.binary_search(sym).expect("collected");
+                m[r][c] = &m[r][c] + Q::from_integer((*k).into());
+            }
+            m[r][n + r] = Q::one();
+        }
+        for col in 0..n {
+            let Some(p) = (col..n).find(|&r| !m[r][col].is_zero()) else {
+                return false;
+            };
+            m.swap(col, p);
+            let piv = m[col][col].clone();
+            for x in m[col].iter_mut() {
+                *x = &*x / &piv;
+            }
+            for r in 0..n {
+                if r != col && !m[r][col].is_zero() {
+                    let f = m[r][col].clone();
+                    let row = m[col].clone();
+                    for (x, y) in m[r].iter_mut().zip(row) {
+                        *x = &*x - &(&f * &y);
+                    }
+                }
+            }
+        }
+        // m[.., n..] = F⁻¹ (angles = F · symbols, so symbols = F⁻¹ angles).
+        let mut inverse = vec![vec![0i64; n]; n];
+        for i in 0..n {
+            for j in 0..n {
+                let q = &m[i][n + j];
+                match q.is_integer().then(|| q.to_integer().to_i64()).flatten() {
+                    Some(k) => inverse[i][j] = k,
+                    None => return false,
+                }
+            }
+        }
+        let sym_ids: Vec<ExprId> = symbols
+            .iter()
+            .map(|s| self.arena.symbol(s.clone()))
+            .collect();
+        let angles: Vec<ExprId> = forms
+            .iter()
+            .map(|f| {
+                let terms: Vec<ExprId> = f
+                    .iter()
+                    .map(|(sym, k)| {
+                        let x = self.arena.symbol(sym.clone());
+                        let k = self.arena.int(*k);
+                        self.arena.mul2(k, x)
+                    })
+                    .collect();
+                self.arena.add(&terms)
+            })
+            .collect();
+        let budget = self.budget.clone();
+        let arena = std::mem::take(&mut self.arena);
+        *self = Cas {
+            arena,
+            budget,
+            ..Cas::default()
+        };
+        self.angles = Some(AngleBasis {
+            symbols: sym_ids,
+            angles,
+            inverse,
+        });
+        true
+    }
+
+    /// Whether `angle` is one of the basis angles (its generators are
+    /// independent of every other).
+    fn is_basis_angle(&self, angle: ExprId) -> bool {
+        self.angles
+            .as_ref()
+            .is_some_and(|b| b.angles.contains(&angle))
+    }
+
+    /// An integer combination of symbols written in the basis angles: the
+    /// symbols the basis spans are replaced by their basis coordinates.
+    fn in_basis(&self, combo: Vec<(ExprId, i64)>) -> Vec<(ExprId, i64)> {
+        let Some(b) = &self.angles else {
+            return combo;
+        };
+        let mut coords = vec![0i64; b.angles.len()];
+        let mut out = Vec::new();
+        let mut spanned = false;
+        for (sym, k) in combo {
+            match b.symbols.iter().position(|&s| s == sym) {
+                Some(i) => {
+                    spanned = true;
+                    for (c, inv) in coords.iter_mut().zip(&b.inverse[i]) {
+                        *c += k * inv;
+                    }
+                }
+                None => out.push((sym, k)),
+            }
+        }
+        if spanned {
+            for (j, c) in coords.into_iter().enumerate() {
+                if c != 0 {
+                    out.push((b.angles[j], c));
+                }
+            }
+        }
+        out
+    }
+
+    /// The integer combination of symbols `a` is, if it is one (for
+    /// choosing an angle basis).
+    pub fn angle_combination(&self, a: ExprId) -> Option<Vec<(Symbol, i64)>> {
+        let combo = self.integer_combination(a)?;
+        combo
+            .into_iter()
+            .map(|(s, k)| Some((self.arena.as_symbol(s)?.clone(), k)))
+            .collect()
+    }
+
     // ----- Generators -------------------------------------------------------
 
     fn gen_for(&mut self, expr: ExprId, kind: GenKind, exact: bool) -> Var {
@@ -145,7 +297,7 @@ impl Cas {
 
     /// The generator `tan(a/2)` of an angle.
     fn half_tan(&mut self, angle: ExprId) -> Var {
-        let exact = matches!(self.arena.node(angle), Node::Sym(_));
+        let exact = matches!(self.arena.node(angle), Node::Sym(_)) || self.is_basis_angle(angle);
         let half = self.arena.rational(1, 2);
         let h = self.arena.mul2(half, angle);
         let te = self.arena.intern_func(Func::Tan, h);
@@ -154,7 +306,7 @@ impl Cas {
 
     /// The `(cos, sin)` generators of an angle, used to present results.
     fn cos_sin(&mut self, angle: ExprId) -> (Var, Var) {
-        let exact = matches!(self.arena.node(angle), Node::Sym(_));
+        let exact = matches!(self.arena.node(angle), Node::Sym(_)) || self.is_basis_angle(angle);
         let ce = self.arena.intern_func(Func::Cos, angle);
         let se = self.arena.intern_func(Func::Sin, angle);
         let c = self.gen_for(ce, GenKind::Cos, exact);
@@ -692,8 +844,26 @@ impl Cas {
         let one = RatFunc::constant(Q::one());
         let zero = RatFunc::constant(Q::zero());
         let (mut c, mut s) = (one, zero);
-        for (v, k) in exact {
-            let angle = self.gens[v as usize].expr;
+        let exact: Vec<(ExprId, BigInt)> = match self.angles.is_some() {
+            false => exact
+                .into_iter()
+                .map(|(v, k)| (self.gens[v as usize].expr, k))
+                .collect(),
+            true => {
+                let mut combo = Vec::with_capacity(exact.len());
+                for (v, k) in exact {
+                    let k = k
+                        .to_i64()
+                        .ok_or_else(|| CasError::TooLarge(format!("a multiple angle {k}·θ")))?;
+                    combo.push((self.gens[v as usize].expr, k));
+                }
+                self.in_basis(combo)
+                    .into_iter()
+                    .map(|(a, k)| (a, BigInt::from(k)))
+                    .collect()
+            }
+        };
+        for (angle, k) in exact {
             let (c1, s1) = self.base_trig(angle)?;
             let (ck, sk) = self.multiple_angle(&c1, &s1, &k)?;
             (c, s) = self.rotate(&c, &s, &ck, &sk)?;
@@ -1474,7 +1644,9 @@ impl Cas {
                 let n = n.to_integer().to_u32()?;
                 self.free_poly_rec(b, memo)?.pow(n, &bud).ok()?
             }
-            Node::Func(f @ (Func::Sin | Func::Cos), a) if self.arena.as_symbol(a).is_some() => {
+            Node::Func(f @ (Func::Sin | Func::Cos), a)
+                if self.arena.as_symbol(a).is_some() && self.angles.is_none() =>
+            {
                 let (c, s) = self.cos_sin(a);
                 Poly::var(if f == Func::Sin { s } else { c })
             }
@@ -1482,6 +1654,7 @@ impl Cas {
                 // An integer combination of symbols, Σ kᵢ aᵢ: cos + i sin of
                 // it is Π (cos aᵢ + i sin aᵢ)^kᵢ.
                 let combo = self.integer_combination(a)?;
+                let combo = self.in_basis(combo);
                 let (mut re, mut im) = (Poly::one(), Poly::zero());
                 for (sym, k) in combo {
                     if k.unsigned_abs() > 32 {
@@ -1519,7 +1692,7 @@ impl Cas {
     }
 
     /// `a` as `Σ kᵢ symᵢ` with integer `kᵢ`, if it is one.
-    fn integer_combination(&self, a: ExprId) -> Option<Vec<(ExprId, i64)>> {
+    pub(crate) fn integer_combination(&self, a: ExprId) -> Option<Vec<(ExprId, i64)>> {
         let term = |t: ExprId| -> Option<(ExprId, i64)> {
             match self.arena.node(t) {
                 Node::Sym(_) => Some((t, 1)),

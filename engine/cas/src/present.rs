@@ -196,6 +196,39 @@ impl Cas {
         out
     }
 
+    /// `Σ kᵢ angleᵢ` written over the symbols (angles being integer
+    /// combinations of them), with its first coefficient (in the arena's
+    /// order) positive; and whether the sign was flipped to make it so.
+    fn symbol_combination(&mut self, pairs: &[(i64, ExprId)]) -> Option<(ExprId, bool)> {
+        let mut coeffs: Vec<(ExprId, i64)> = Vec::new();
+        for &(k, angle) in pairs {
+            if k == 0 {
+                continue;
+            }
+            let combo = match self.arena.as_symbol(angle) {
+                Some(_) => vec![(angle, 1)],
+                None => self.integer_combination(angle)?,
+            };
+            for (sym, c) in combo {
+                match coeffs.iter_mut().find(|x| x.0 == sym) {
+                    Some(x) => x.1 += k * c,
+                    None => coeffs.push((sym, k * c)),
+                }
+            }
+        }
+        coeffs.retain(|x| x.1 != 0);
+        coeffs.sort_by(|a, b| self.arena.cmp(a.0, b.0));
+        let flip = coeffs.first().is_some_and(|x| x.1 < 0);
+        let terms: Vec<ExprId> = coeffs
+            .iter()
+            .map(|&(sym, c)| {
+                let c = self.arena.int(if flip { -c } else { c });
+                self.arena.mul(&[c, sym])
+            })
+            .collect();
+        Some((self.arena.add(&terms), flip))
+    }
+
     /// The linearised form, or `None` when `p` has no trigonometric part or
     /// the expansion is too large.
     fn linearised(&mut self, p: &Poly) -> Option<ExprId> {
@@ -312,18 +345,36 @@ impl Cas {
                     terms.push(ce);
                     continue;
                 }
-                let mut arg_terms = Vec::new();
-                for (i, &ki) in k.iter().enumerate() {
-                    if ki != 0 {
-                        let kk = self.arena.int(ki as i64);
-                        arg_terms.push(self.arena.mul(&[kk, angles[i].2]));
+                let (arg, flip) = match self.angles.is_some() {
+                    false => {
+                        let mut arg_terms = Vec::new();
+                        for (i, &ki) in k.iter().enumerate() {
+                            if ki != 0 {
+                                let kk = self.arena.int(ki as i64);
+                                arg_terms.push(self.arena.mul(&[kk, angles[i].2]));
+                            }
+                        }
+                        (self.arena.add(&arg_terms), false)
                     }
-                }
-                let arg = self.arena.add(&arg_terms);
+                    // Basis angles are sums: the argument is written over the
+                    // symbols, its first coefficient positive.
+                    true => {
+                        let pairs: Vec<(i64, ExprId)> = k
+                            .iter()
+                            .zip(&angles)
+                            .map(|(&ki, a)| (ki as i64, a.2))
+                            .collect();
+                        self.symbol_combination(&pairs)?
+                    }
+                };
                 let f = self
                     .arena
                     .intern_func(if is_sin { Func::Sin } else { Func::Cos }, arg);
-                terms.push(self.arena.mul(&[ce, f]));
+                let term = self.arena.mul(&[ce, f]);
+                terms.push(match flip && is_sin {
+                    true => self.arena.neg(term),
+                    false => term,
+                });
             }
         }
         Some(self.arena.add(&terms))

@@ -434,6 +434,7 @@ impl<'f> Checker<'f> {
             let _ = self.binding_value(&name, span);
             self.recovered = 0;
         }
+        self.choose_angle_basis();
         let lagrangian = self.energy_sum(true);
         let bodies = self.check_bodies();
         let rayleigh = self.energy_sum(false);
@@ -955,6 +956,102 @@ impl<'f> Checker<'f> {
             )
         };
         self.cas.time_derivative(e, &is_coord)
+    }
+
+    /// Chooses the angles whose sines and cosines generate the model's
+    /// trigonometric expressions ([`Cas::set_angle_basis`]): the shape
+    /// parts of the angles its bindings take sines and cosines of (the
+    /// group's coordinates stay generators of their own), completed by the
+    /// shape coordinates, when they make a unimodular basis with angle sums
+    /// long enough to matter — three joints or more in one angle, or two
+    /// sums of joints; otherwise the symbols themselves (the thesis's
+    /// models keep their forms).
+    fn choose_angle_basis(&mut self) {
+        let mut roots: Vec<ExprId> = Vec::new();
+        for m in self.memo.values() {
+            if let Memo::Done(v) = m {
+                match v {
+                    Value::Scalar(e) => roots.push(*e),
+                    Value::Tuple(es) | Value::Form(es) => roots.extend(es.iter().copied()),
+                }
+            }
+        }
+        let shape: Vec<Symbol> = self
+            .shape_coords
+            .iter()
+            .map(|c| Symbol::new(c, 0))
+            .collect();
+        let mut candidates: Vec<Vec<(Symbol, i64)>> = Vec::new();
+        let mut seen = rustc_hash::FxHashSet::default();
+        let mut stack = roots;
+        while let Some(e) = stack.pop() {
+            if !seen.insert(e) {
+                continue;
+            }
+            if let crate::cas::Node::Func(crate::cas::Func::Sin | crate::cas::Func::Cos, a) =
+                self.cas.arena().node(e)
+            {
+                if let Some(combo) = self.cas.angle_combination(*a) {
+                    let mut form: Vec<(Symbol, i64)> = combo
+                        .into_iter()
+                        .filter(|(s, _)| shape.contains(s))
+                        .collect();
+                    form.sort();
+                    if form.first().is_some_and(|f| f.1 < 0) {
+                        form.iter_mut().for_each(|f| f.1 = -f.1);
+                    }
+                    if !form.is_empty() && !candidates.contains(&form) {
+                        candidates.push(form);
+                    }
+                }
+            }
+            stack.extend(self.cas.arena().children(e));
+        }
+        // Short sums first, then by their symbols: deterministic.
+        candidates.sort_by(|a, b| a.len().cmp(&b.len()).then_with(|| a.cmp(b)));
+        let long = candidates.iter().any(|f| f.len() >= 3)
+            || candidates.iter().filter(|f| f.len() >= 2).count() >= 2;
+        if !long {
+            return;
+        }
+        // Greedily independent forms (exact rank over the rationals, by
+        // elimination on integer rows), then the shape coordinates.
+        let index = |s: &Symbol| {
+            shape
+                .iter()
+                .position(|x| x == s)
+                .expect("a shape coordinate")
+        };
+        let mut rows: Vec<Vec<i128>> = Vec::new();
+        let mut basis: Vec<Vec<(Symbol, i64)>> = Vec::new();
+        let unit = |s: &Symbol| vec![(s.clone(), 1i64)];
+        let all: Vec<Vec<(Symbol, i64)>> = candidates
+            .iter()
+            .filter(|f| f.len() >= 2)
+            .cloned()
+            .chain(candidates.iter().filter(|f| f.len() == 1).cloned())
+            .chain(shape.iter().map(unit))
+            .collect();
+        for f in all {
+            let mut v = vec![0i128; shape.len()];
+            for (s, k) in &f {
+                v[index(s)] = *k as i128;
+            }
+            if independent(&rows, &v) {
+                rows.push(v);
+                basis.push(f);
+            }
+            if basis.len() == shape.len() {
+                break;
+            }
+        }
+        // Only the shape coordinates that some angle uses are spanned.
+        let used: Vec<&Symbol> = shape
+            .iter()
+            .filter(|s| candidates.iter().flatten().any(|(x, _)| x == *s))
+            .collect();
+        basis.retain(|f| f.iter().all(|(s, _)| used.contains(&s)));
+        self.cas.set_angle_basis(&basis);
     }
 
     fn energy_sum(&mut self, lagrangian: bool) -> Vec<ExprId> {
@@ -1552,4 +1649,40 @@ fn cas_error(span: Span, e: CasError) -> Diagnostic {
 
 fn without_article(s: &str) -> String {
     s.strip_prefix("a ").unwrap_or(s).to_string()
+}
+
+/// Whether `v` is independent of `rows` (exact, fraction-free elimination).
+fn independent(rows: &[Vec<i128>], v: &[i128]) -> bool {
+    let mut m: Vec<Vec<i128>> = rows.to_vec();
+    m.push(v.to_vec());
+    let (nr, nc) = (m.len(), v.len());
+    let mut rank = 0;
+    for c in 0..nc {
+        let Some(p) = (rank..nr).find(|&r| m[r][c] != 0) else {
+            continue;
+        };
+        m.swap(rank, p);
+        for r in 0..nr {
+            if r != rank && m[r][c] != 0 {
+                let (a, b) = (m[rank][c], m[r][c]);
+                let g = gcd(a, b);
+                let pivot = m[rank].clone();
+                for (x, y) in m[r].iter_mut().zip(pivot) {
+                    *x = *x * (a / g) - y * (b / g);
+                }
+                let h = m[r].iter().fold(0, |h, &x| gcd(h, x));
+                m[r].iter_mut().for_each(|x| *x /= h);
+            }
+        }
+        rank += 1;
+    }
+    rank == nr
+}
+
+fn gcd(a: i128, b: i128) -> i128 {
+    let (mut a, mut b) = (a.abs(), b.abs());
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    a.max(1)
 }
