@@ -134,25 +134,30 @@ impl Lowering<'_> {
             .map(|(_, e)| *e)
             .chain(outputs.iter().copied())
             .collect();
-        for b in self.implicits.needed(&self.cas, &used) {
+        for (b, cols) in self.implicits.needed_columns(&self.cas, &used) {
             let blk = &self.implicits.blocks[b];
             let mut value = |p: &mut Program, e: ExprId| -> Result<program::V, LowerError> {
                 let e = split_fractions(&mut self.cas, e);
                 let e = take_out_content(&mut self.cas, e);
                 p.lower(&self.cas, e)
             };
-            let (n, k) = (blk.rows(), blk.cols());
+            let (n, k) = (blk.rows(), cols.len());
             let mut m = Vec::with_capacity(n * n);
             for &e in blk.matrix.entries() {
                 m.push(value(&mut p, e).map_err(err)?);
             }
+            // Only the columns needed: each is a solve of its own.
             let mut r = Vec::with_capacity(n * k);
-            for &e in blk.rhs.entries() {
-                r.push(value(&mut p, e).map_err(err)?);
+            for i in 0..n {
+                for &c in &cols {
+                    r.push(value(&mut p, blk.rhs.get(i, c)).map_err(err)?);
+                }
             }
             let x = p.solve(n, k, m, r);
-            for (s, v) in blk.unknowns.clone().into_iter().zip(x) {
-                p.bind(s, v);
+            for i in 0..n {
+                for (j, &c) in cols.iter().enumerate() {
+                    p.bind(blk.unknowns[i * blk.cols() + c].clone(), x[i * k + j]);
+                }
             }
         }
         let mut inter = Vec::with_capacity(intermediates.len());
@@ -377,7 +382,17 @@ impl Lowering<'_> {
 
     /// `Σ v ∂L/∂v − L`, if the model has a Lagrangian.
     fn energy(&mut self) -> Result<Option<Function>, CodegenError> {
-        match crate::mechanics::energy(&mut self.cas, self.model) {
+        // L = T − V with T quadratic in the velocities (the reduction
+        // checked it): Σ v ∂L/∂v − L = L + 2V, without differentiating L.
+        let energy = match (self.model.lagrangian, self.red.potential) {
+            (Some(l), Some(v)) => {
+                let two = self.cas.int(2);
+                let v2 = self.cas.mul2(two, v);
+                Some(self.cas.add2(l, v2))
+            }
+            _ => crate::mechanics::energy(&mut self.cas, self.model),
+        };
+        match energy {
             Some(e) => {
                 let e = self.cas.simplify(e).unwrap_or(e);
                 self.function("energy", Args::Qv, &[], &[e]).map(Some)

@@ -160,6 +160,40 @@ impl Implicits {
         (0..self.blocks.len()).filter(|&b| need[b]).collect()
     }
 
+    /// The columns of each object that expressions `es` need (each column
+    /// of `X` is a solve of its own: `M X_c = R_c`), with those they need in
+    /// turn, in dependency order; objects with no needed column are left
+    /// out.
+    pub fn needed_columns(&self, cas: &Cas, es: &[ExprId]) -> Vec<(usize, Vec<usize>)> {
+        if self.is_empty() {
+            return Vec::new();
+        }
+        let mut need: Vec<std::collections::BTreeSet<usize>> =
+            vec![Default::default(); self.blocks.len()];
+        let mark = |need: &mut Vec<std::collections::BTreeSet<usize>>, e: ExprId| {
+            for s in self.unknowns_in(cas, e) {
+                let (b, k) = self.index[&s];
+                need[b].insert(k % self.blocks[b].cols());
+            }
+        };
+        for &e in es {
+            mark(&mut need, e);
+        }
+        for b in (0..self.blocks.len()).rev() {
+            let blk = &self.blocks[b];
+            for c in need[b].clone() {
+                for i in 0..blk.rows() {
+                    mark(&mut need, blk.rhs.get(i, c));
+                }
+            }
+        }
+        need.into_iter()
+            .enumerate()
+            .filter(|(_, cs)| !cs.is_empty())
+            .map(|(b, cs)| (b, cs.into_iter().collect()))
+            .collect()
+    }
+
     /// `de/dx`, the unknowns' dependence on `x` included.
     pub fn diff(&mut self, cas: &mut Cas, e: ExprId, x: &Symbol) -> Result<ExprId, CasError> {
         let mut terms = vec![cas.diff(e, x)];
