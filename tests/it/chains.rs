@@ -283,3 +283,32 @@ fn the_three_link_swimmers_reports() {
         insta::assert_snapshot!(format!("chain3_{physics:?}").to_lowercase(), text);
     }
 }
+
+#[test]
+fn a_wheeled_chain_has_the_same_case_closed_or_implicit() {
+    // Two rods with a knife edge on the first only: nonholonomic, and the
+    // case of Table 1 is decided through A_mech, implicit or not (three
+    // rods have no closed form within the size budget).
+    let mut text = Chain::new("wheeled", 2, Physics::Inertial).model().unwrap();
+    text.push_str("constraint cross(e_1, p_1') = 0\n");
+    let mut cases = Vec::new();
+    for form in [Form::Closed, Form::Implicit] {
+        let mut out = compile(
+            Source::Text {
+                name: "wheeled.model",
+                text: &text,
+                dir: None,
+            },
+            &Options {
+                goal: Goal::Code,
+                form,
+            },
+        )
+        .unwrap_or_else(|e| panic!("{form:?}: {e}"));
+        assert_eq!(out.reduction.implicits.is_empty(), form == Form::Closed);
+        let v = verify(&out.model, &mut out.reduction, 10, 3).unwrap();
+        assert!(v.max_relative_error < 1e-9, "{form:?}: {v:?}");
+        cases.push(out.reduction.case);
+    }
+    assert_eq!(cases[0], cases[1]);
+}

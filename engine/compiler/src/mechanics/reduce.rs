@@ -580,6 +580,39 @@ impl<'m> Ctx<'m> {
         Ok(false)
     }
 
+    /// Whether expressions in the shape, the parameters and implicit
+    /// unknowns vanish at six sample shapes (parameters at their defaults),
+    /// to a relative 1e-9.
+    fn vanishes_at_samples(&self, es: &[ExprId]) -> bool {
+        let model = self.model;
+        for k in 0..6 {
+            let env = |s: &Symbol| {
+                if s.primes != 0 {
+                    return None;
+                }
+                if let Some(p) = model.params.iter().find(|p| *p.name == *s.name) {
+                    return Some(p.default);
+                }
+                let i = model.shape_coords.iter().position(|c| *c == *s.name)?;
+                Some(0.41 + 0.83 * k as f64 - 0.29 * i as f64)
+            };
+            let Ok(unknowns) = self.implicits.solve(&self.cas, es, &env) else {
+                return false;
+            };
+            let env = |s: &Symbol| unknowns.get(s).copied().or_else(|| env(s));
+            for &e in es {
+                match self.cas.eval(e, &env) {
+                    Ok(v)
+                        if v.abs()
+                            <= 1e-9
+                                * (1.0 + unknowns.values().fold(0.0, |m, x| x.abs().max(m))) => {}
+                    _ => return false,
+                }
+            }
+        }
+        true
+    }
+
     /// Defines the implicit object `M⁻¹ R` (rows: the group's coordinates;
     /// columns: the shape's, or the group's with `square`), its unknowns
     /// prefixed by `prefix` made unique; `names` are those of `X`, `M`, `R`.
@@ -1019,14 +1052,28 @@ fn constrained_fiber(
         .clone()
         .expect("a Lagrangian gives A");
     let wa = wg.mul(&mut cx.cas, &a_mech)?;
-    let mut horizontal = true;
+    let mut diffs = Vec::with_capacity(wa.entries().len());
     for (x, y) in wa.entries().to_vec().iter().zip(wr.entries().to_vec()) {
-        let d = cx.cas.sub(*x, y);
-        if !cx.is_zero(d)? {
-            horizontal = false;
-            break;
-        }
+        diffs.push(cx.cas.sub(*x, y));
     }
+    let horizontal = match a_mech
+        .entries()
+        .iter()
+        .any(|&e| cx.implicits.uses(&cx.cas, e))
+    {
+        // An implicit A_mech: the identity is tested at sample shapes.
+        true => cx.vanishes_at_samples(&diffs),
+        false => {
+            let mut all = true;
+            for d in diffs {
+                if !cx.is_zero(d)? {
+                    all = false;
+                    break;
+                }
+            }
+            all
+        }
+    };
     red.case = if horizontal {
         Case::HorizontalSymmetries
     } else {
