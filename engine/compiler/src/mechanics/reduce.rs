@@ -225,6 +225,20 @@ impl Reduction {
     }
 }
 
+/// A symbol's value at a sample point: a parameter's default, or
+/// `shape(i)` for the `i`-th shape coordinate (velocities and other symbols
+/// have none).
+fn sample(model: &Model, s: &Symbol, shape: impl Fn(usize) -> f64) -> Option<f64> {
+    if s.primes != 0 {
+        return None;
+    }
+    if let Some(p) = model.params.iter().find(|p| *p.name == *s.name) {
+        return Some(p.default);
+    }
+    let i = model.shape_coords.iter().position(|c| *c == *s.name)?;
+    Some(shape(i))
+}
+
 /// A prefix that starts no name of the model's.
 fn fresh_prefix(model: &Model, base: &str) -> String {
     let taken = |p: &str| {
@@ -553,16 +567,7 @@ impl<'m> Ctx<'m> {
         let n = m.rows();
         let model = self.model;
         for k in 0..4 {
-            let env = |s: &Symbol| {
-                if s.primes != 0 {
-                    return None;
-                }
-                if let Some(p) = model.params.iter().find(|p| *p.name == *s.name) {
-                    return Some(p.default);
-                }
-                let i = model.shape_coords.iter().position(|c| *c == *s.name)?;
-                Some(0.3 + 0.7 * k as f64 + 0.37 * i as f64)
-            };
+            let env = |s: &Symbol| sample(model, s, |i| 0.3 + 0.7 * k as f64 + 0.37 * i as f64);
             let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
             let mut ok = true;
             for i in 0..n {
@@ -586,16 +591,7 @@ impl<'m> Ctx<'m> {
     fn vanishes_at_samples(&self, es: &[ExprId]) -> bool {
         let model = self.model;
         for k in 0..6 {
-            let env = |s: &Symbol| {
-                if s.primes != 0 {
-                    return None;
-                }
-                if let Some(p) = model.params.iter().find(|p| *p.name == *s.name) {
-                    return Some(p.default);
-                }
-                let i = model.shape_coords.iter().position(|c| *c == *s.name)?;
-                Some(0.41 + 0.83 * k as f64 - 0.29 * i as f64)
-            };
+            let env = |s: &Symbol| sample(model, s, |i| 0.41 + 0.83 * k as f64 - 0.29 * i as f64);
             let Ok(unknowns) = self.implicits.solve(&self.cas, es, &env) else {
                 return false;
             };
