@@ -524,11 +524,9 @@ fn run(cli: Cli) -> Result<String, Failure> {
                 ReportFormat::Text => {
                     let mut t = routh_compiler::mechanics::report::text(&m, &red);
                     if let Some(values) = &evaluated {
-                        let at: Vec<String> =
-                            values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
                         t = format!(
                             "at {} (objects of the shape alone as numbers)\n{t}",
-                            at.join(", ")
+                            routh_compiler::mechanics::report::at_text(values)
                         );
                     }
                     t
@@ -536,11 +534,10 @@ fn run(cli: Cli) -> Result<String, Failure> {
                 ReportFormat::Latex => {
                     let t = routh_compiler::mechanics::report::latex(&m, &red);
                     match &evaluated {
-                        Some(values) => {
-                            let at: Vec<String> =
-                                values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
-                            format!("% at {}\n{t}", at.join(", "))
-                        }
+                        Some(values) => format!(
+                            "% at {}\n{t}",
+                            routh_compiler::mechanics::report::at_text(values)
+                        ),
                         None => t,
                     }
                 }

@@ -43,6 +43,9 @@ pub struct Implicit {
     pub matrix: Matrix,
     /// `R`, which may use the unknowns of earlier objects.
     pub rhs: Matrix,
+    /// The `(object, column)`s of earlier objects that each column of `R`
+    /// uses, found once when the object is defined.
+    deps: Vec<Vec<(usize, usize)>>,
 }
 
 impl Implicit {
@@ -100,6 +103,17 @@ impl Implicits {
         }
         let data = unknowns.iter().map(|s| cas.symbol(s.clone())).collect();
         let x = Matrix::new(rhs.rows(), rhs.cols(), data);
+        let mut deps = vec![Vec::new(); rhs.cols()];
+        for (c, d) in deps.iter_mut().enumerate() {
+            for i in 0..rhs.rows() {
+                for u in self.unknowns_in(cas, rhs.get(i, c)) {
+                    let (ub, k) = self.index[&u];
+                    d.push((ub, k % self.blocks[ub].cols()));
+                }
+            }
+            d.sort_unstable();
+            d.dedup();
+        }
         let [name, m, r] = names;
         self.blocks.push(Implicit {
             name: name.to_string(),
@@ -110,6 +124,7 @@ impl Implicits {
             unknowns,
             matrix,
             rhs,
+            deps,
         });
         x
     }
@@ -138,26 +153,10 @@ impl Implicits {
     /// The objects that expressions `es` need, with those they need in
     /// turn, in dependency order.
     pub fn needed(&self, cas: &Cas, es: &[ExprId]) -> Vec<usize> {
-        let mut need = vec![false; self.blocks.len()];
-        if self.is_empty() {
-            return Vec::new();
-        }
-        for &e in es {
-            for s in self.unknowns_in(cas, e) {
-                need[self.index[&s].0] = true;
-            }
-        }
-        // Right-hand sides use earlier objects only: one backward pass.
-        for b in (0..self.blocks.len()).rev() {
-            if need[b] {
-                for &e in self.blocks[b].rhs.entries() {
-                    for s in self.unknowns_in(cas, e) {
-                        need[self.index[&s].0] = true;
-                    }
-                }
-            }
-        }
-        (0..self.blocks.len()).filter(|&b| need[b]).collect()
+        self.needed_columns(cas, es)
+            .into_iter()
+            .map(|(b, _)| b)
+            .collect()
     }
 
     /// The columns of each object that expressions `es` need (each column
@@ -170,20 +169,17 @@ impl Implicits {
         }
         let mut need: Vec<std::collections::BTreeSet<usize>> =
             vec![Default::default(); self.blocks.len()];
-        let mark = |need: &mut Vec<std::collections::BTreeSet<usize>>, e: ExprId| {
-            for s in self.unknowns_in(cas, e) {
-                let (b, k) = self.index[&s];
+        for &e in es {
+            for u in self.unknowns_in(cas, e) {
+                let (b, k) = self.index[&u];
                 need[b].insert(k % self.blocks[b].cols());
             }
-        };
-        for &e in es {
-            mark(&mut need, e);
         }
+        // Right-hand sides use earlier objects only: one backward pass.
         for b in (0..self.blocks.len()).rev() {
-            let blk = &self.blocks[b];
             for c in need[b].clone() {
-                for i in 0..blk.rows() {
-                    mark(&mut need, blk.rhs.get(i, c));
+                for &(ub, uc) in &self.blocks[b].deps[c] {
+                    need[ub].insert(uc);
                 }
             }
         }

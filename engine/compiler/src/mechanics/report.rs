@@ -216,7 +216,8 @@ fn complex_latex(re: f64, im: f64) -> String {
     }
 }
 
-fn at_text(at: &[(String, f64)]) -> String {
+/// `name = value, …`: where numbers were evaluated.
+pub fn at_text(at: &[(String, f64)]) -> String {
     at.iter()
         .map(|(c, v)| format!("{c} = {v}"))
         .collect::<Vec<_>>()

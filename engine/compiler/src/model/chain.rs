@@ -220,46 +220,20 @@ impl Chain {
                 i + 1
             );
         }
-        match self.physics {
-            Physics::Inertial => {
-                let _ = writeln!(
-                    s,
-                    "param rho = {} \"mass per length\"",
-                    number(self.density)
-                );
-            }
-            Physics::Rft => {
-                let _ = writeln!(s, "param c = 1 \"longitudinal drag per length\"");
-                let _ = writeln!(
-                    s,
-                    "param k = {} \"lateral over longitudinal drag\"",
-                    number(self.drag_ratio)
-                );
-            }
-            Physics::Ellipse => {
-                let _ = writeln!(
-                    s,
-                    "param aspect = {} \"minor over major axis\"",
-                    number(self.aspect)
-                );
-                let _ = writeln!(
-                    s,
-                    "param rho = {} \"body density (mass per area)\"",
-                    number(self.density)
-                );
-                let _ = writeln!(
-                    s,
-                    "param rho_f = {} \"fluid density\"",
-                    number(self.fluid_density)
-                );
-            }
-            Physics::Wheels => {
-                let _ = writeln!(
-                    s,
-                    "param rho = {} \"mass per length\"",
-                    number(self.density)
-                );
-            }
+        let params: Vec<(&str, f64, &str)> = match self.physics {
+            Physics::Inertial | Physics::Wheels => vec![("rho", self.density, "mass per length")],
+            Physics::Rft => vec![
+                ("c", 1.0, "longitudinal drag per length"),
+                ("k", self.drag_ratio, "lateral over longitudinal drag"),
+            ],
+            Physics::Ellipse => vec![
+                ("aspect", self.aspect, "minor over major axis"),
+                ("rho", self.density, "body density (mass per area)"),
+                ("rho_f", self.fluid_density, "fluid density"),
+            ],
+        };
+        for (name, value, what) in params {
+            let _ = writeln!(s, "param {name} = {} \"{what}\"", number(value));
         }
         let _ = writeln!(
             s,
