@@ -312,3 +312,21 @@ fn a_wheeled_chain_has_the_same_case_closed_or_implicit() {
     }
     assert_eq!(cases[0], cases[1]);
 }
+
+/// The ten-link chains of `cargo bench -p generated --bench chains` are
+/// what `routh new chain` writes.
+#[test]
+fn the_benchmarked_chains_are_what_new_chain_writes() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../generated/benches/chains");
+    for (name, physics) in [
+        ("inertial", Physics::Inertial),
+        ("rft", Physics::Rft),
+        ("ellipse", Physics::Ellipse),
+    ] {
+        let name = format!("chain10_{name}");
+        let path = format!("{dir}/{name}.model");
+        let file = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+        let written = Chain::new(&name, 10, physics).model().unwrap();
+        assert_eq!(file, written, "{path} is not what `routh new chain` writes");
+    }
+}

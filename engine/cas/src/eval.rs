@@ -1,9 +1,9 @@
 //! Evaluation to `f64`: a direct evaluator and a compiled flat [`Tape`].
 //!
-//! The tape is the engine's fast interpreter: the reachable part of the DAG
-//! is laid out in arena order (children before parents), every shared node
-//! becomes one instruction evaluated once, and evaluation is a single loop
-//! over a register file with no allocation.
+//! The tape is the engine's fast interpreter: every shared node of the
+//! reachable part of the DAG becomes one instruction evaluated once, the
+//! instructions are scheduled by depth and grouped by kind, and evaluation
+//! is one tight loop per group over a register file, with no allocation.
 
 use rustc_hash::FxHashMap as HashMap;
 
@@ -154,14 +154,14 @@ impl Cas {
             ops.push(op);
         }
         let outputs = outputs.iter().map(|o| slot[o.index()]).collect();
-        Ok(Tape {
+        Ok(Tape::schedule(
             ops,
             args,
+            Vec::new(),
             outputs,
-            n_inputs: inputs.len(),
-            first: 0,
-            consts: Vec::new(),
-        })
+            (inputs.len(), inputs.len()),
+            0,
+        ))
     }
 }
 
@@ -200,51 +200,342 @@ pub enum Op {
     Cross(u32, u32, u32, u32),
 }
 
+/// What a run of instructions computes: one kind per [`Block`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Kind {
+    Add2,
+    Sub,
+    Mul2,
+    Div,
+    Neg,
+    MulAdd,
+    MulSub,
+    SubMul,
+    Dot,
+    Cross,
+    Sqrt,
+    Powi,
+    Powf,
+    Sin,
+    Cos,
+    Tan,
+    Sec,
+    Csc,
+    Cot,
+    Exp,
+    Log,
+    Abs,
+    SinCos,
+    AddN,
+    MulN,
+}
+
+impl Kind {
+    /// Operand words per instruction.
+    fn width(self) -> usize {
+        match self {
+            Kind::Add2
+            | Kind::Sub
+            | Kind::Mul2
+            | Kind::Div
+            | Kind::Powi
+            | Kind::Powf
+            | Kind::AddN
+            | Kind::MulN => 2,
+            Kind::MulAdd | Kind::MulSub | Kind::SubMul => 3,
+            Kind::Dot | Kind::Cross => 4,
+            _ => 1,
+        }
+    }
+
+    /// Registers each instruction writes.
+    fn results(self) -> usize {
+        if self == Kind::SinCos {
+            2
+        } else {
+            1
+        }
+    }
+}
+
+/// One instruction: its kind, its register and its operand words.
+#[derive(Clone, Debug)]
+struct Instr {
+    kind: Kind,
+    dst: u32,
+    a: [u32; 4],
+}
+
+/// Runs of this many instructions of one kind or more are [`Block`]s.
+const RUN: usize = 4;
+
+/// A step of evaluation: one [`Block`], or consecutive [`Instr`]s
+/// (`instrs[start..end]`).
+#[derive(Clone, Copy, Debug)]
+enum Segment {
+    Run(u32),
+    Ops(u32, u32),
+}
+
+/// Consecutive instructions of one kind: their operand words are
+/// `operands[start..end]`, and they write consecutive registers from `dst`.
+#[derive(Clone, Debug)]
+struct Block {
+    kind: Kind,
+    start: u32,
+    end: u32,
+    dst: u32,
+}
+
 /// A compiled, allocation-free evaluator for a set of expressions.
+///
+/// The instructions are scheduled by depth (an instruction's depth is one
+/// more than its deepest operand's) and, within a depth, grouped by kind.
+/// Evaluation runs one tight loop per group: the dispatch is paid once
+/// per group instead of once per instruction, and the instructions of one
+/// depth are independent, so the processor overlaps them. Each
+/// instruction is the same arithmetic as before scheduling, so results
+/// are bit for bit those of the unscheduled order.
 #[derive(Clone, Debug)]
 pub struct Tape {
-    ops: Vec<Op>,
+    /// What evaluation runs, in order.
+    segments: Vec<Segment>,
+    /// The segments before this one are invariant (see [`Tape::prepare`]).
+    setup: usize,
+    blocks: Vec<Block>,
+    instrs: Vec<Instr>,
+    operands: Vec<u32>,
+    /// Operand registers of the variadic sums and products.
     args: Vec<u32>,
     outputs: Vec<u32>,
     n_inputs: usize,
-    /// Register of the first instruction's result (instruction `i` writes
-    /// register `first + i`); registers below hold the inputs and then
-    /// `consts`. Zero for tapes of [`Cas::compile`], whose inputs and
-    /// constants are instructions.
-    first: usize,
-    /// Constants held in registers `n_inputs..first`.
+    /// Constants, held in registers `n_inputs..n_inputs + consts.len()`.
     consts: Vec<f64>,
+    registers: usize,
+    instructions: usize,
 }
 
 impl Tape {
     /// A tape from instructions in register order (for code generation's
     /// straight-line programs).
     /// Registers: the inputs, then `consts`, then one per instruction.
-    pub fn from_ops(ops: Vec<Op>, consts: Vec<f64>, outputs: Vec<u32>, n_inputs: usize) -> Tape {
+    /// The inputs from `fixed` on (a model's parameters) change rarely:
+    /// the instructions that depend on nothing else run in
+    /// [`Tape::prepare`], once per change, instead of at every evaluation.
+    pub fn from_ops(
+        ops: Vec<Op>,
+        consts: Vec<f64>,
+        outputs: Vec<u32>,
+        n_inputs: usize,
+        fixed: usize,
+    ) -> Tape {
+        let first = n_inputs + consts.len();
+        Tape::schedule(ops, Vec::new(), consts, outputs, (n_inputs, fixed), first)
+    }
+
+    /// Schedules instructions given in register order: registers below
+    /// `first` are the inputs and then `consts`, and instruction `i`
+    /// writes register `first + i` (a `SinCos` writes its two named
+    /// registers, whose own instructions are `Nop`s). `Const` and `Input`
+    /// instructions become registers of their own. Inputs from `fixed` on,
+    /// the constants, and what depends on them alone are invariant, and are
+    /// scheduled first.
+    fn schedule(
+        ops: Vec<Op>,
+        args: Vec<u32>,
+        mut consts: Vec<f64>,
+        outputs: Vec<u32>,
+        (n_inputs, fixed): (usize, usize),
+        first: usize,
+    ) -> Tape {
+        const LEAF: u32 = u32::MAX;
+        // The instruction that writes each register, and each instruction's
+        // depth (leaves are depth 0).
+        let mut writer: Vec<u32> = vec![LEAF; first + ops.len()];
+        for (i, op) in ops.iter().enumerate() {
+            match *op {
+                Op::Const(_) | Op::Input(_) | Op::Nop => {}
+                Op::SinCos(_, s, c) => {
+                    writer[s as usize] = i as u32;
+                    writer[c as usize] = i as u32;
+                }
+                _ => writer[first + i] = i as u32,
+            }
+        }
+        let mut map: Vec<u32> = (0..(first + ops.len()) as u32).collect();
+        for (i, op) in ops.iter().enumerate() {
+            match *op {
+                Op::Const(c) => {
+                    map[first + i] = (n_inputs + consts.len()) as u32;
+                    consts.push(c);
+                }
+                Op::Input(k) => map[first + i] = k,
+                _ => {}
+            }
+        }
+        let operands_of = |op: &Op| -> Vec<u32> {
+            match *op {
+                Op::Const(_) | Op::Input(_) | Op::Nop => Vec::new(),
+                Op::Add(s, n) | Op::Mul(s, n) => args[s as usize..(s + n) as usize].to_vec(),
+                Op::Powi(a, _) | Op::Sqrt(a) | Op::Func(_, a) | Op::Neg(a) | Op::SinCos(a, ..) => {
+                    vec![a]
+                }
+                Op::Powf(a, b)
+                | Op::Add2(a, b)
+                | Op::Sub(a, b)
+                | Op::Mul2(a, b)
+                | Op::Div(a, b) => vec![a, b],
+                Op::MulAdd(a, b, c) | Op::MulSub(a, b, c) | Op::SubMul(a, b, c) => vec![a, b, c],
+                Op::Dot(a, b, c, d) | Op::Cross(a, b, c, d) => vec![a, b, c, d],
+            }
+        };
+        // Whether a register holds a varying input or depends on one.
+        let leaf_varies = |r: u32, ops: &[Op]| -> bool {
+            let r = r as usize;
+            if r < first {
+                r < fixed
+            } else {
+                matches!(ops[r - first], Op::Input(k) if (k as usize) < fixed)
+            }
+        };
+        let mut depth = vec![0u32; ops.len()];
+        let mut varies = vec![false; ops.len()];
+        let mut order = Vec::new();
+        for (i, op) in ops.iter().enumerate() {
+            let Some(kind) = kind_of(op) else { continue };
+            let (mut d, mut v) = (0, false);
+            for r in operands_of(op) {
+                match writer[r as usize] {
+                    LEAF => v |= leaf_varies(r, &ops),
+                    w => {
+                        d = d.max(depth[w as usize]);
+                        v |= varies[w as usize];
+                    }
+                }
+            }
+            (depth[i], varies[i]) = (d + 1, v);
+            order.push((v, depth[i], kind, i));
+        }
+        order.sort_unstable();
+        let setup = order.iter().filter(|o| !o.0).count();
+        // Registers in schedule order.
+        let mut next = (n_inputs + consts.len()) as u32;
+        for &(_, _, kind, i) in &order {
+            match ops[i] {
+                Op::SinCos(_, s, c) => {
+                    map[s as usize] = next;
+                    map[c as usize] = next + 1;
+                }
+                _ => map[first + i] = next,
+            }
+            next += kind.results() as u32;
+        }
+        let mut blocks: Vec<Block> = Vec::new();
+        let mut operands = Vec::new();
+        let mut new_args = Vec::new();
+        let mut dst = (n_inputs + consts.len()) as u32;
+        let mut setup_blocks = 0;
+        for (k, &(_, _, kind, i)) in order.iter().enumerate() {
+            if k == setup {
+                setup_blocks = blocks.len();
+            }
+            match blocks.last_mut() {
+                Some(b) if b.kind == kind && k != setup => {}
+                _ => blocks.push(Block {
+                    kind,
+                    start: operands.len() as u32,
+                    end: 0,
+                    dst,
+                }),
+            }
+            dst += kind.results() as u32;
+            let op = &ops[i];
+            match *op {
+                Op::Add(..) | Op::Mul(..) => {
+                    let xs = operands_of(op);
+                    operands.push(new_args.len() as u32);
+                    operands.push(xs.len() as u32);
+                    new_args.extend(xs.iter().map(|&r| map[r as usize]));
+                }
+                Op::Powi(a, n) => {
+                    operands.push(map[a as usize]);
+                    operands.push(n as u32);
+                }
+                _ => operands.extend(operands_of(op).iter().map(|&r| map[r as usize])),
+            }
+            blocks.last_mut().expect("a block").end = operands.len() as u32;
+        }
+        let setup = if setup == order.len() {
+            blocks.len()
+        } else {
+            setup_blocks
+        };
+        // Long runs of one kind run as blocks; the instructions of short
+        // ones one at a time, which costs less per instruction there.
+        let mut segments = Vec::new();
+        let mut instrs = Vec::new();
+        let mut setup_segments = 0;
+        for (bi, b) in blocks.iter().enumerate() {
+            if bi == setup {
+                setup_segments = segments.len();
+            }
+            let w = b.kind.width();
+            let words = &operands[b.start as usize..b.end as usize];
+            if words.len() >= RUN * w {
+                segments.push(Segment::Run(bi as u32));
+                continue;
+            }
+            let start = instrs.len() as u32;
+            for (k, c) in words.chunks_exact(w).enumerate() {
+                let mut a = [0u32; 4];
+                a[..w].copy_from_slice(c);
+                let dst = b.dst + (k * b.kind.results()) as u32;
+                instrs.push(Instr {
+                    kind: b.kind,
+                    dst,
+                    a,
+                });
+            }
+            let end = instrs.len() as u32;
+            match segments.last_mut() {
+                Some(Segment::Ops(_, e)) if *e == start && bi != setup => *e = end,
+                _ => segments.push(Segment::Ops(start, end)),
+            }
+        }
+        if setup == blocks.len() {
+            setup_segments = segments.len();
+        }
         Tape {
-            ops,
-            args: Vec::new(),
-            outputs,
+            segments,
+            setup: setup_segments,
+            instrs,
+            operands,
+            args: new_args,
+            outputs: outputs.iter().map(|&r| map[r as usize]).collect(),
             n_inputs,
-            first: n_inputs + consts.len(),
             consts,
+            registers: next as usize,
+            instructions: order.len(),
+            blocks,
         }
     }
 
-    /// Writes the constants into a register file (once; see
-    /// [`Tape::eval_prepared`]).
+    /// Writes the constants into a register file, and evaluates what
+    /// depends on them and the fixed inputs alone, which must be in place
+    /// (once per change of the fixed inputs; see [`Tape::eval_prepared`]).
     pub fn prepare(&self, regs: &mut [f64]) {
-        regs[self.n_inputs..self.first].copy_from_slice(&self.consts);
+        regs[self.n_inputs..self.n_inputs + self.consts.len()].copy_from_slice(&self.consts);
+        self.run(&self.segments[..self.setup], regs);
     }
 
     /// The number of instructions (shared nodes count once).
     pub fn len(&self) -> usize {
-        self.ops.len()
+        self.instructions
     }
 
     /// Whether the tape has no instructions.
     pub fn is_empty(&self) -> bool {
-        self.ops.is_empty()
+        self.instructions == 0
     }
 
     /// The number of inputs.
@@ -264,7 +555,7 @@ impl Tape {
 
     /// The size of the register file.
     pub fn register_count(&self) -> usize {
-        self.first + self.ops.len()
+        self.registers
     }
 
     /// Evaluates the tape: `inputs` in the order given to [`Cas::compile`],
@@ -276,74 +567,147 @@ impl Tape {
     /// error, not a property of the data).
     pub fn eval_into(&self, inputs: &[f64], regs: &mut [f64], out: &mut [f64]) {
         assert_eq!(inputs.len(), self.n_inputs, "wrong number of tape inputs");
-        if self.first > 0 {
-            regs[..self.n_inputs].copy_from_slice(inputs);
-            self.prepare(regs);
-        }
-        self.eval_prepared(inputs, regs, out);
+        regs[..self.n_inputs].copy_from_slice(inputs);
+        self.prepare(regs);
+        self.eval_prepared(regs, out);
     }
 
     /// Evaluates a tape whose register file already holds the inputs (in
-    /// its first registers) and the constants ([`Tape::prepare`]): the
-    /// allocation-free inner loop for repeated calls. `inputs` is read only
-    /// by tapes of [`Cas::compile`].
+    /// its first registers), the constants and the invariants
+    /// ([`Tape::prepare`]): the allocation-free inner loop for repeated
+    /// calls.
     ///
     /// # Panics
     ///
     /// If `regs` or `out` have the wrong length.
-    pub fn eval_prepared(&self, inputs: &[f64], regs: &mut [f64], out: &mut [f64]) {
+    pub fn eval_prepared(&self, regs: &mut [f64], out: &mut [f64]) {
         assert_eq!(
             out.len(),
             self.outputs.len(),
             "wrong number of tape outputs"
         );
-        assert!(
-            regs.len() >= self.first + self.ops.len(),
-            "register file too small"
-        );
-        let first = self.first;
-        for (i, op) in self.ops.iter().enumerate() {
-            let v = match *op {
-                Op::Const(c) => c,
-                Op::Input(k) => inputs[k as usize],
-                Op::Add(s, n) => self.args[s as usize..(s + n) as usize]
-                    .iter()
-                    .map(|&r| regs[r as usize])
-                    .sum(),
-                Op::Mul(s, n) => self.args[s as usize..(s + n) as usize]
-                    .iter()
-                    .map(|&r| regs[r as usize])
-                    .product(),
-                Op::Powi(b, n) => regs[b as usize].powi(n),
-                Op::Sqrt(b) => regs[b as usize].sqrt(),
-                Op::Powf(b, p) => regs[b as usize].powf(regs[p as usize]),
-                Op::Func(f, a) => apply(f, regs[a as usize]),
-                Op::Add2(a, b) => regs[a as usize] + regs[b as usize],
-                Op::Sub(a, b) => regs[a as usize] - regs[b as usize],
-                Op::Mul2(a, b) => regs[a as usize] * regs[b as usize],
-                Op::Div(a, b) => regs[a as usize] / regs[b as usize],
-                Op::Neg(a) => -regs[a as usize],
-                Op::SinCos(a, s, c) => {
-                    let (sn, cs) = regs[a as usize].sin_cos();
-                    regs[s as usize] = sn;
-                    regs[c as usize] = cs;
-                    continue;
-                }
-                Op::Nop => continue,
-                Op::MulAdd(a, b, c) => regs[a as usize] * regs[b as usize] + regs[c as usize],
-                Op::MulSub(a, b, c) => regs[a as usize] * regs[b as usize] - regs[c as usize],
-                Op::SubMul(a, b, c) => regs[c as usize] - regs[a as usize] * regs[b as usize],
-                Op::Dot(a, b, c, d) => {
-                    regs[a as usize] * regs[b as usize] + regs[c as usize] * regs[d as usize]
-                }
-                Op::Cross(a, b, c, d) => {
-                    regs[a as usize] * regs[b as usize] - regs[c as usize] * regs[d as usize]
-                }
-            };
-            regs[first + i] = v;
-        }
+        let regs = &mut regs[..self.registers];
+        self.run(&self.segments[self.setup..], regs);
         for (o, &r) in out.iter_mut().zip(&self.outputs) {
             *o = regs[r as usize];
+        }
+    }
+
+    fn run(&self, segments: &[Segment], regs: &mut [f64]) {
+        for s in segments {
+            match *s {
+                Segment::Run(b) => self.run_block(&self.blocks[b as usize], regs),
+                Segment::Ops(start, end) => {
+                    self.run_ops(&self.instrs[start as usize..end as usize], regs)
+                }
+            }
+        }
+    }
+
+    /// Instructions one at a time.
+    #[inline(always)]
+    fn run_ops(&self, instrs: &[Instr], regs: &mut [f64]) {
+        for ins in instrs {
+            let a = ins.a;
+            let r = |i: u32| regs[i as usize];
+            let v = match ins.kind {
+                Kind::Add2 => r(a[0]) + r(a[1]),
+                Kind::Sub => r(a[0]) - r(a[1]),
+                Kind::Mul2 => r(a[0]) * r(a[1]),
+                Kind::Div => r(a[0]) / r(a[1]),
+                Kind::Neg => -r(a[0]),
+                Kind::MulAdd => r(a[0]) * r(a[1]) + r(a[2]),
+                Kind::MulSub => r(a[0]) * r(a[1]) - r(a[2]),
+                Kind::SubMul => r(a[2]) - r(a[0]) * r(a[1]),
+                Kind::Dot => r(a[0]) * r(a[1]) + r(a[2]) * r(a[3]),
+                Kind::Cross => r(a[0]) * r(a[1]) - r(a[2]) * r(a[3]),
+                Kind::Sqrt => r(a[0]).sqrt(),
+                Kind::Powi => r(a[0]).powi(a[1] as i32),
+                Kind::Powf => r(a[0]).powf(r(a[1])),
+                Kind::Sin => r(a[0]).sin(),
+                Kind::Cos => r(a[0]).cos(),
+                Kind::Tan => apply(Func::Tan, r(a[0])),
+                Kind::Sec => apply(Func::Sec, r(a[0])),
+                Kind::Csc => apply(Func::Csc, r(a[0])),
+                Kind::Cot => apply(Func::Cot, r(a[0])),
+                Kind::Exp => apply(Func::Exp, r(a[0])),
+                Kind::Log => apply(Func::Log, r(a[0])),
+                Kind::Abs => apply(Func::Abs, r(a[0])),
+                Kind::AddN => self.args[a[0] as usize..(a[0] + a[1]) as usize]
+                    .iter()
+                    .map(|&i| r(i))
+                    .sum::<f64>(),
+                Kind::MulN => self.args[a[0] as usize..(a[0] + a[1]) as usize]
+                    .iter()
+                    .map(|&i| r(i))
+                    .product::<f64>(),
+                Kind::SinCos => {
+                    let (s, c) = r(a[0]).sin_cos();
+                    regs[ins.dst as usize + 1] = c;
+                    s
+                }
+            };
+            regs[ins.dst as usize] = v;
+        }
+    }
+
+    /// A run of instructions of one kind, in one loop.
+    #[inline(never)]
+    fn run_block(&self, b: &Block, regs: &mut [f64]) {
+        {
+            let words = &self.operands[b.start as usize..b.end as usize];
+            let d = b.dst as usize;
+            macro_rules! run {
+                ($n:literal, |$a:ident| $value:expr) => {{
+                    let (chunks, _) = words.as_chunks::<$n>();
+                    for (k, $a) in chunks.iter().enumerate() {
+                        let v = $value;
+                        regs[d + k] = v;
+                    }
+                }};
+            }
+            let r = |regs: &[f64], i: u32| regs[i as usize];
+            match b.kind {
+                Kind::Add2 => run!(2, |a| r(regs, a[0]) + r(regs, a[1])),
+                Kind::Sub => run!(2, |a| r(regs, a[0]) - r(regs, a[1])),
+                Kind::Mul2 => run!(2, |a| r(regs, a[0]) * r(regs, a[1])),
+                Kind::Div => run!(2, |a| r(regs, a[0]) / r(regs, a[1])),
+                Kind::Neg => run!(1, |a| -r(regs, a[0])),
+                Kind::MulAdd => run!(3, |a| r(regs, a[0]) * r(regs, a[1]) + r(regs, a[2])),
+                Kind::MulSub => run!(3, |a| r(regs, a[0]) * r(regs, a[1]) - r(regs, a[2])),
+                Kind::SubMul => run!(3, |a| r(regs, a[2]) - r(regs, a[0]) * r(regs, a[1])),
+                Kind::Dot => run!(4, |a| r(regs, a[0]) * r(regs, a[1])
+                    + r(regs, a[2]) * r(regs, a[3])),
+                Kind::Cross => run!(4, |a| r(regs, a[0]) * r(regs, a[1])
+                    - r(regs, a[2]) * r(regs, a[3])),
+                Kind::Sqrt => run!(1, |a| r(regs, a[0]).sqrt()),
+                Kind::Powi => run!(2, |a| r(regs, a[0]).powi(a[1] as i32)),
+                Kind::Powf => run!(2, |a| r(regs, a[0]).powf(r(regs, a[1]))),
+                Kind::Sin => run!(1, |a| r(regs, a[0]).sin()),
+                Kind::Cos => run!(1, |a| r(regs, a[0]).cos()),
+                Kind::Tan => run!(1, |a| apply(Func::Tan, r(regs, a[0]))),
+                Kind::Sec => run!(1, |a| apply(Func::Sec, r(regs, a[0]))),
+                Kind::Csc => run!(1, |a| apply(Func::Csc, r(regs, a[0]))),
+                Kind::Cot => run!(1, |a| apply(Func::Cot, r(regs, a[0]))),
+                Kind::Exp => run!(1, |a| apply(Func::Exp, r(regs, a[0]))),
+                Kind::Log => run!(1, |a| apply(Func::Log, r(regs, a[0]))),
+                Kind::Abs => run!(1, |a| apply(Func::Abs, r(regs, a[0]))),
+                Kind::AddN => run!(2, |a| self.args[a[0] as usize..(a[0] + a[1]) as usize]
+                    .iter()
+                    .map(|&i| r(regs, i))
+                    .sum::<f64>()),
+                Kind::MulN => run!(2, |a| self.args[a[0] as usize..(a[0] + a[1]) as usize]
+                    .iter()
+                    .map(|&i| r(regs, i))
+                    .product::<f64>()),
+                Kind::SinCos => {
+                    for (k, &a) in words.iter().enumerate() {
+                        let (s, c) = regs[a as usize].sin_cos();
+                        regs[d + 2 * k] = s;
+                        regs[d + 2 * k + 1] = c;
+                    }
+                }
+            }
         }
     }
 
@@ -354,4 +718,38 @@ impl Tape {
         self.eval_into(inputs, &mut regs, &mut out);
         out
     }
+}
+
+/// The kind of a computing instruction (`None` for leaves and `Nop`s).
+fn kind_of(op: &Op) -> Option<Kind> {
+    Some(match *op {
+        Op::Const(_) | Op::Input(_) | Op::Nop => return None,
+        Op::Add(..) => Kind::AddN,
+        Op::Mul(..) => Kind::MulN,
+        Op::Powi(..) => Kind::Powi,
+        Op::Sqrt(_) => Kind::Sqrt,
+        Op::Powf(..) => Kind::Powf,
+        Op::Func(f, _) => match f {
+            Func::Sin => Kind::Sin,
+            Func::Cos => Kind::Cos,
+            Func::Tan => Kind::Tan,
+            Func::Sec => Kind::Sec,
+            Func::Csc => Kind::Csc,
+            Func::Cot => Kind::Cot,
+            Func::Exp => Kind::Exp,
+            Func::Log => Kind::Log,
+            Func::Abs => Kind::Abs,
+        },
+        Op::Add2(..) => Kind::Add2,
+        Op::Sub(..) => Kind::Sub,
+        Op::Mul2(..) => Kind::Mul2,
+        Op::Div(..) => Kind::Div,
+        Op::Neg(_) => Kind::Neg,
+        Op::SinCos(..) => Kind::SinCos,
+        Op::MulAdd(..) => Kind::MulAdd,
+        Op::MulSub(..) => Kind::MulSub,
+        Op::SubMul(..) => Kind::SubMul,
+        Op::Dot(..) => Kind::Dot,
+        Op::Cross(..) => Kind::Cross,
+    })
 }

@@ -244,8 +244,10 @@ fn tape_matches_direct_evaluation_and_shares_nodes() {
     let b = parse(&mut cas, "sin(x)^2*y - pi");
     let inputs = [Symbol::new("x", 0), Symbol::new("y", 0)];
     let tape = cas.compile(&[a, b], &inputs).unwrap();
-    // sin(x)^2*y is one node shared by both outputs.
-    assert_eq!(tape.len(), cas.dag_size(&[a, b]));
+    // sin(x)^2*y (three instructions: the sine, its square, the product)
+    // is shared by both outputs.
+    let alone = |e| cas.compile(&[e], &inputs).unwrap().len();
+    assert_eq!(alone(a) + alone(b), tape.len() + 3);
     let out = tape.eval(&[0.7, 2.5]);
     let env = |s: &Symbol| Some(if &*s.name == "x" { 0.7 } else { 2.5 });
     approx::assert_relative_eq!(out[0], cas.eval(a, &env).unwrap(), epsilon = 1e-14);

@@ -59,7 +59,7 @@ struct Function {
 impl Function {
     fn new(f: &codegen::Function, params: usize) -> Function {
         Function {
-            tape: f.program.to_tape(f.arity + params),
+            tape: f.program.to_tape(f.arity + params, f.arity),
             args: f.arity,
         }
     }
@@ -255,15 +255,18 @@ impl Interpreted {
         assert_eq!(u.len(), nu, "input length");
         if scratch.prepared != Some(self.stamp) {
             scratch.regs = f.tape.registers();
-            f.tape.prepare(&mut scratch.regs);
             scratch.regs[f.args..f.args + self.params.len()].copy_from_slice(&self.params);
+            f.tape.prepare(&mut scratch.regs);
             scratch.prepared = Some(self.stamp);
         }
         let regs = &mut scratch.regs;
         regs[0] = t;
-        regs[1..1 + ns].copy_from_slice(x);
-        regs[1 + ns..1 + ns + nu].copy_from_slice(u);
-        f.tape.eval_prepared(&[], regs, out);
+        // Element by element: these are short, and a call to `memcpy` costs
+        // more than the copy.
+        for (r, &v) in regs[1..].iter_mut().zip(x.iter().chain(u)) {
+            *r = v;
+        }
+        f.tape.eval_prepared(regs, out);
     }
 
     fn shape_matrix(

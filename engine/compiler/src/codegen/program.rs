@@ -942,7 +942,9 @@ impl Program {
     /// The program as the engine's numeric [`Tape`] over `n_inputs`
     /// inputs (an interpreter of the same straight-line code): input `k` in
     /// register `k`, then the constants, then one register per operation.
-    pub fn to_tape(&self, n_inputs: usize) -> Tape {
+    /// Inputs from `fixed` on are the parameters: what depends on them alone
+    /// is evaluated once per change ([`Tape::prepare`]).
+    pub fn to_tape(&self, n_inputs: usize, fixed: usize) -> Tape {
         use crate::cas::eval::Op as T;
         // Products used once, by a sum, are fused into it (`a·b ± c·d` is
         // one instruction): the same arithmetic, in fewer dispatches.
@@ -1040,6 +1042,7 @@ impl Program {
             consts,
             self.outputs.iter().map(|&v| r(v)).collect(),
             n_inputs,
+            fixed,
         )
     }
 
