@@ -12,9 +12,10 @@
 
 use std::path::PathBuf;
 
-use divan::{black_box, Bencher};
-use routh::interpret::Scratch;
-use routh::{Interpreted, Reduced, Vector};
+use divan::Bencher;
+use routh::Reduced;
+
+mod timing;
 
 /// Free-floating unit rods (mechanical connection).
 #[derive(routh::Reduced, Clone, Copy, Debug)]
@@ -82,53 +83,20 @@ fn main() {
     divan::main();
 }
 
-/// A state and input with entries in [-0.6, 0.6]: joint angles where no
-/// chain folds onto itself.
-fn point(len: usize, salt: u64) -> Vec<f64> {
-    (0..len)
-        .map(|i| {
-            let z = (i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ salt;
-            ((z >> 11) as f64 / (1u64 << 53) as f64) * 1.2 - 0.6
-        })
-        .collect()
-}
-
-fn vector<V: Vector>(xs: &[f64]) -> V {
-    let mut v = V::zeros(xs.len());
-    v.as_mut_slice().copy_from_slice(xs);
-    v
-}
-
 fn model_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("benches/chains/{name}.model"))
 }
 
+/// States and inputs with entries in [-0.6, 0.6]: joint angles where no
+/// chain folds onto itself.
+const HALF_WIDTH: f64 = 0.6;
+
 fn bench_generated<M: Reduced + Default>(b: Bencher<'_, '_>) {
-    let m = M::default();
-    let info = m.info();
-    let x: M::State = vector(&point(info.state.len(), 1));
-    let u: M::Input = vector(&point(info.inputs.len(), 2));
-    b.bench_local(|| black_box(&m).rhs(black_box(0.25), black_box(&x), black_box(&u)));
+    timing::bench_generated::<M>(b, HALF_WIDTH);
 }
 
 fn bench_tape(b: Bencher<'_, '_>, name: &str) {
-    let m = Interpreted::load(model_path(name)).expect("the chains interpret");
-    let info = m.info();
-    let x = point(info.state.len(), 1);
-    let u = point(info.inputs.len(), 2);
-    let mut out = vec![0.0; x.len()];
-    let mut scratch = Scratch::default();
-    m.rhs_into(0.25, &x, &u, &mut scratch, &mut out);
-    b.bench_local(|| {
-        black_box(&m).rhs_into(
-            black_box(0.25),
-            black_box(&x),
-            black_box(&u),
-            &mut scratch,
-            &mut out,
-        );
-        black_box(&out);
-    });
+    timing::bench_tape(b, &model_path(name), HALF_WIDTH);
 }
 
 /// Generated code (`#[derive(Reduced)]`).

@@ -15,9 +15,8 @@ use std::time::{Duration, Instant};
 
 use divan::{black_box, Bencher};
 use generated::*;
-use routh::interpret::Scratch;
 use routh::nalgebra::SVector;
-use routh::{Interpreted, Reduced, Vector};
+use routh::Reduced;
 
 fn main() {
     check_references();
@@ -25,21 +24,14 @@ fn main() {
     divan::main();
 }
 
-/// A deterministic state and input for a model (values in [-1, 1], with
-/// the parameters at their defaults nothing is singular there).
-fn point(len: usize, salt: u64) -> Vec<f64> {
-    (0..len)
-        .map(|i| {
-            let z = (i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ salt;
-            ((z >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        })
-        .collect()
-}
+mod timing;
 
-fn vector<V: Vector>(xs: &[f64]) -> V {
-    let mut v = V::zeros(xs.len());
-    v.as_mut_slice().copy_from_slice(xs);
-    v
+use timing::vector;
+
+/// A deterministic state or input (values in [-1, 1], with the parameters
+/// at their defaults nothing is singular there).
+fn point(len: usize, salt: u64) -> Vec<f64> {
+    timing::point(len, salt, 1.0)
 }
 
 fn model_path(name: &str) -> PathBuf {
@@ -236,31 +228,11 @@ fn print_costs() {
 // ----- Timings ---------------------------------------------------------------
 
 fn bench_generated<M: Reduced + Default>(b: Bencher<'_, '_>) {
-    let m = M::default();
-    let info = m.info();
-    let x: M::State = vector(&point(info.state.len(), 1));
-    let u: M::Input = vector(&point(info.inputs.len(), 2));
-    b.bench_local(|| black_box(&m).rhs(black_box(0.25), black_box(&x), black_box(&u)));
+    timing::bench_generated::<M>(b, 1.0);
 }
 
 fn bench_tape(b: Bencher<'_, '_>, name: &str) {
-    let m = Interpreted::load(model_path(name)).expect("bundled models interpret");
-    let info = m.info();
-    let x = point(info.state.len(), 1);
-    let u = point(info.inputs.len(), 2);
-    let mut out = vec![0.0; x.len()];
-    let mut scratch = Scratch::default();
-    m.rhs_into(0.25, &x, &u, &mut scratch, &mut out);
-    b.bench_local(|| {
-        black_box(&m).rhs_into(
-            black_box(0.25),
-            black_box(&x),
-            black_box(&u),
-            &mut scratch,
-            &mut out,
-        );
-        black_box(&out);
-    });
+    timing::bench_tape(b, &model_path(name), 1.0);
 }
 
 macro_rules! benches {

@@ -5,6 +5,7 @@ mod ast;
 mod canonical;
 mod cas_props;
 mod chains;
+mod classic;
 mod codegen;
 mod derive;
 mod fixtures;

@@ -25,6 +25,11 @@ pub struct Matrix {
 
 type RfMat = Vec<Vec<RatFunc>>;
 
+/// A vector as a one-column matrix of fractions.
+fn column(v: Vec<RatFunc>) -> RfMat {
+    v.into_iter().map(|x| vec![x]).collect()
+}
+
 /// Largest size inverted through the adjugate rather than by elimination.
 const ADJUGATE_MAX: usize = 6;
 
@@ -337,20 +342,51 @@ impl Matrix {
         Ok(self.rref(cas)?.1.len())
     }
 
-    /// A basis of the right nullspace `{v : self v = 0}`, as column vectors.
+    /// A basis of the right nullspace `{v : self v = 0}`, as column vectors:
+    /// the row-reduced one, with a 1 in each free column.
     pub fn nullspace(&self, cas: &mut Cas) -> Result<Vec<Matrix>, CasError> {
-        let (m, pivots) = self.rref(cas)?;
         let mut basis = Vec::new();
+        for (_, v) in self.null_vectors(cas)? {
+            basis.push(Matrix::from_rf(cas, &column(v), 1)?);
+        }
+        Ok(basis)
+    }
+
+    /// A basis of the right nullspace that is regular wherever it can be.
+    ///
+    /// A row-reduced basis has poles where a pivot vanishes, even where the
+    /// kernel keeps its dimension: the snakeboard's `(r cot φ, 0, 1)` at
+    /// `φ = 0`. Here each row-reduced vector is multiplied by the lcm of its
+    /// denominators and divided by the gcd of the results; then, for each
+    /// angle `a`, divided by the least power of `1 + tan²(a/2)` that makes
+    /// every entry a polynomial in `cos a` and `sin a` (so bounded, with no
+    /// pole at `a = π` either); last, divided by its rational content, with
+    /// the sign that keeps its free entry's leading coefficient positive.
+    /// The snakeboard's vector becomes `(r cos φ, 0, sin φ)`. A vector whose
+    /// entries are polynomials without a common factor (every constant
+    /// basis) is kept as it is.
+    pub fn regular_nullspace(&self, cas: &mut Cas) -> Result<Vec<Matrix>, CasError> {
+        let mut basis = Vec::new();
+        for (free, v) in self.null_vectors(cas)? {
+            let v = cas.regular_vector(v, free)?;
+            basis.push(Matrix::from_rf(cas, &column(v), 1)?);
+        }
+        Ok(basis)
+    }
+
+    /// The row-reduced nullspace vectors, each with its free column.
+    fn null_vectors(&self, cas: &mut Cas) -> Result<Vec<(usize, Vec<RatFunc>)>, CasError> {
+        let (m, pivots) = self.rref(cas)?;
+        let mut out = Vec::new();
         for f in (0..self.cols).filter(|c| !pivots.contains(c)) {
             let mut v = vec![RatFunc::constant(super::Q::from_integer(0.into())); self.cols];
             v[f] = RatFunc::constant(super::Q::from_integer(1.into()));
             for (r, &pc) in pivots.iter().enumerate() {
                 v[pc] = cas.rf_neg(&m[r][f]);
             }
-            let rows: RfMat = v.into_iter().map(|x| vec![x]).collect();
-            basis.push(Matrix::from_rf(cas, &rows, 1)?);
+            out.push((f, v));
         }
-        Ok(basis)
+        Ok(out)
     }
 
     /// The inverse: through the adjugate up to 6×6, by Gauss–Jordan

@@ -540,6 +540,63 @@ impl Cas {
         })
     }
 
+    /// A nullspace vector scaled to be regular wherever it can be (see
+    /// [`crate::Matrix::regular_nullspace`]); `free` is the entry that
+    /// keeps a positive leading coefficient.
+    pub(crate) fn regular_vector(
+        &self,
+        v: Vec<RatFunc>,
+        free: usize,
+    ) -> Result<Vec<RatFunc>, CasError> {
+        let bud = &self.budget;
+        let mut l = Poly::one();
+        for x in &v {
+            l = lcm(&l, &x.den, bud)?;
+        }
+        let mut w = Vec::with_capacity(v.len());
+        for x in &v {
+            let f = l.div_exact(&x.den, bud)?.expect("the lcm is a multiple");
+            w.push(self.reduce(x.num.mul(&f, bud)?)?.0);
+        }
+        let mut g = Poly::zero();
+        for x in w.iter().filter(|x| !x.is_zero()) {
+            g = if g.is_zero() {
+                x.clone()
+            } else {
+                gcd(&g, x, bud)?
+            };
+        }
+        if l.as_constant().is_some() && g.as_constant().is_some() {
+            return Ok(v);
+        }
+        if g.as_constant().is_none() {
+            for x in &mut w {
+                *x = x.div_exact(&g, bud)?.expect("the gcd divides");
+            }
+        }
+        // Back to polynomials in cos a, sin a: P/(1 + t²)^k with deg P ≤ 2k.
+        let mut den = Poly::one();
+        let mut vars: Vec<Var> = w.iter().flat_map(Poly::vars).collect();
+        vars.sort_unstable();
+        vars.dedup();
+        for t in vars {
+            if !matches!(self.gens[t as usize].kind, GenKind::HalfTan { .. }) {
+                continue;
+            }
+            let d = w.iter().map(|x| x.degree(t)).max().unwrap_or(0);
+            let one_t2 = Poly::one().add(&Poly::var(t).pow(2, bud)?);
+            den = den.mul(&one_t2.pow(d.div_ceil(2), bud)?, bud)?;
+        }
+        let mut c = crate::num::content(w.iter().flat_map(|x| x.terms().iter().map(|(_, q)| q)));
+        if w[free].lead().is_some_and(|(_, q)| q.is_negative()) {
+            c = -c;
+        }
+        let inv = c.recip();
+        w.into_iter()
+            .map(|x| self.cancel(x.scale(&inv), den.clone()))
+            .collect()
+    }
+
     /// `1 / a` in normal form.
     pub fn rf_inv(&self, a: &RatFunc) -> Result<RatFunc, CasError> {
         if a.is_zero() {

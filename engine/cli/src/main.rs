@@ -899,6 +899,17 @@ fn simulate(
     for u in &outcome.zero_inputs {
         eprintln!("note: input {u} not given (--input): held at 0");
     }
+    if !outcome.solved.is_empty() {
+        let list: Vec<String> = outcome
+            .solved
+            .iter()
+            .map(|(name, v)| format!("{name} = {v:.6}"))
+            .collect();
+        eprintln!(
+            "note: {} from the constraints (give --init to set them)",
+            list.join(", ")
+        );
+    }
     let traj = &outcome.trajectory;
     let csv = traj.to_csv();
     let s = &traj.stats;

@@ -450,6 +450,36 @@ fn simulate_errors_name_the_setting() {
     );
 }
 
+/// Velocities not given follow from the constraints, and the run says so.
+#[test]
+fn simulate_completes_the_velocities_from_the_constraints() {
+    let board = format!(
+        "{}/../../models/classic/snakeboard.model",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let (code, out, err) = routh(&[
+        "simulate",
+        &board,
+        "--init",
+        "phi=0.3",
+        "--init",
+        "x'=1",
+        "--input",
+        "phi'=0.5*cos(t)",
+        "--input",
+        "psi'=sin(t)",
+        "--samples",
+        "3",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("note: y' = 0.000000, theta' = 0.618672 from the constraints"),
+        "{err}"
+    );
+    let first = out.lines().nth(1).unwrap();
+    assert!(first.starts_with("0,0,0,0,0,0.3,"), "{first}");
+}
+
 #[test]
 fn curvature_writes_heat_maps_and_the_grid() {
     let dir = std::env::temp_dir().join(format!("routh-curv-{}", std::process::id()));

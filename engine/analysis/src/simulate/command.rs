@@ -96,6 +96,9 @@ pub struct Outcome {
     pub model: Model,
     /// Free inputs left at zero.
     pub zero_inputs: Vec<String>,
+    /// Initial velocities not given that followed from the constraints
+    /// (`name'` and value).
+    pub solved: Vec<(String, f64)>,
 }
 
 /// One drive given by `--input`.
@@ -216,16 +219,27 @@ pub fn simulate(
 ) -> Result<Outcome, Error> {
     let model = load(path, &request.inputs)?;
     let sys = Interpreted::new(&model).map_err(|e| Error::Run(format!("error: {e}")))?;
-    let (sys, q, v) = settings(&model, sys, request).map_err(Error::Setting)?;
+    let Settings { sys, q, v, given } = settings(&model, sys, request).map_err(Error::Setting)?;
     let zero_inputs = routh_runtime::reduced::Reduced::info(&sys).inputs;
-    let sim = Simulation::new(&sys)
+    let mut sim = Simulation::new(&sys)
         .options(request.options.clone())
         .t_end(request.t_end)
         .samples(request.samples)
         .on_step(progress);
-    let trajectory = sim.run_from(&q, &v).map_err(|e| match e {
+    let coords = model.coordinates();
+    let mut solved = Vec::new();
+    let trajectory = sim
+        .initial_state_completing(&q, &v, &given)
+        .and_then(|(x0, s)| {
+            solved = s
+                .into_iter()
+                .map(|(i, value)| (format!("{}'", coords[i]), value))
+                .collect();
+            sim.run(x0)
+        })
+        .map_err(|e| match e {
         super::SimError::Constraint { index, residual } => Error::Setting(format!(
-            "error: the initial velocities violate constraint {} ({} = 0): its residual is {residual:.3e}; give --init velocities that satisfy it",
+            "error: the initial velocities violate constraint {} ({} = 0): its residual is {residual:.3e}, and no choice of the group velocities not given can satisfy it; give --init velocities that satisfy it, or leave more of them unset",
             index + 1,
             model.cas.to_text(model.constraints[index].expr)
         )),
@@ -238,16 +252,20 @@ pub fn simulate(
         trajectory,
         model,
         zero_inputs,
+        solved,
     })
 }
 
-/// The interpreted model with the request's parameters, and the initial
-/// coordinates and velocities.
-fn settings(
-    model: &Model,
-    mut sys: Interpreted,
-    request: &Request,
-) -> Result<(Interpreted, DVector<f64>, DVector<f64>), String> {
+/// The interpreted model with the request's parameters, the initial
+/// coordinates and velocities, and which velocities were given.
+struct Settings {
+    sys: Interpreted,
+    q: DVector<f64>,
+    v: DVector<f64>,
+    given: Vec<bool>,
+}
+
+fn settings(model: &Model, mut sys: Interpreted, request: &Request) -> Result<Settings, String> {
     for p in &request.params {
         let (name, value) = split_setting("--param", p)?;
         let v = parse_value("--param", p, value)?;
@@ -289,7 +307,12 @@ fn settings(
             ));
         }
     }
-    Ok((sys, q, v))
+    Ok(Settings {
+        sys,
+        q,
+        v,
+        given: given_velocity,
+    })
 }
 
 #[cfg(test)]

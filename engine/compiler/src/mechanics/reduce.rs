@@ -1006,7 +1006,7 @@ fn constrained_fiber(
             Some("add a `lagrangian = …`; without inertia only constraints that determine ξ (purely kinematic) are supported"),
         );
     };
-    let basis = wg.nullspace(&mut cx.cas)?;
+    let basis = wg.regular_nullspace(&mut cx.cas)?;
     let s = basis.len();
     let mut fdata = vec![cx.cas.zero(); n * s];
     for (a, v) in basis.iter().enumerate() {

@@ -5,4 +5,4 @@ pub mod ode;
 mod run;
 
 pub use ode::{Method, Options, SolveError, Stats};
-pub use run::{SimError, Simulation, Trajectory};
+pub use run::{SimError, Simulation, Solved, Trajectory};

@@ -63,6 +63,10 @@ impl core::fmt::Display for SimError {
 
 impl core::error::Error for SimError {}
 
+/// Velocities solved for from the constraints: coordinate index and value
+/// (see [`Simulation::initial_state_completing`]).
+pub type Solved = Vec<(usize, f64)>;
+
 type OpenLaw<'m, M> = Box<dyn FnMut(f64) -> <M as Reduced>::Input + 'm>;
 type FeedbackLaw<'m, M> = Box<dyn FnMut(f64, &<M as Reduced>::State) -> <M as Reduced>::Input + 'm>;
 
@@ -224,16 +228,7 @@ impl<'m, M: Reduced> Simulation<'m, M> {
                 )));
             }
         }
-        let driven = velocity_driven(&self.info);
-        let mut v = v.clone();
-        if !driven.is_empty() {
-            let x = self.model.state_from(q, &v);
-            let u = self.inputs(self.t0, &x)?;
-            let w = self.model.velocities(self.t0, &x, &u);
-            for &i in &driven {
-                v[i] = w[i];
-            }
-        }
+        let v = self.driven_velocities(q, v)?;
         if momenta(&self.info).is_empty() {
             // Kinematic and purely viscous models: the group velocities
             // follow from the shape's. Given ones (any non-zero) must agree.
@@ -260,6 +255,102 @@ impl<'m, M: Reduced> Simulation<'m, M> {
             }
         }
         Ok(self.model.state_from(q, &v))
+    }
+
+    /// `v` with the velocities of velocity-driven shape coordinates set by
+    /// their drives at the start time.
+    fn driven_velocities(&mut self, q: &M::Coords, v: &M::Coords) -> Result<M::Coords, SimError> {
+        let driven = velocity_driven(&self.info);
+        let mut v = v.clone();
+        if !driven.is_empty() {
+            let x = self.model.state_from(q, &v);
+            let u = self.inputs(self.t0, &x)?;
+            let w = self.model.velocities(self.t0, &x, &u);
+            for &i in &driven {
+                v[i] = w[i];
+            }
+        }
+        Ok(v)
+    }
+
+    /// The initial state from coordinates and the velocities a user cares
+    /// about: the group velocities not `given` follow from the constraints.
+    ///
+    /// The constraints are linear in the velocities, `W(q) v = 0`. Among
+    /// the group velocities not given, in coordinate order, those whose
+    /// columns of `W` are independent are solved for (least squares where
+    /// constraints outnumber them); the others stay as in `v`. The result is
+    /// then checked as [`Simulation::initial_state`] checks it, so given
+    /// velocities that no choice of the others can make admissible are
+    /// refused. Also returns the velocities solved for (coordinate index
+    /// and value).
+    pub fn initial_state_completing(
+        &mut self,
+        q: &M::Coords,
+        v: &M::Coords,
+        given: &[bool],
+    ) -> Result<(M::State, Solved), SimError> {
+        let nq = self.info.coordinates.len();
+        if given.len() != nq || v.len() != nq || q.len() != nq {
+            return self.initial_state(q, v).map(|x| (x, Vec::new()));
+        }
+        let mut v = self.driven_velocities(q, v)?;
+        let k = self.info.constraints;
+        if k == 0 || momenta(&self.info).is_empty() || v.as_slice().iter().any(|x| !x.is_finite()) {
+            return self.initial_state(q, &v).map(|x| (x, Vec::new()));
+        }
+        let r0 = self.model.constraint_residuals(q, &v);
+        if r0.as_slice().iter().any(|x| !x.is_finite()) {
+            return self.initial_state(q, &v).map(|x| (x, Vec::new()));
+        }
+        // Columns of W for the free group velocities (W is linear in v).
+        let mut chosen: Vec<usize> = Vec::new();
+        let mut basis: Vec<Vec<f64>> = Vec::new();
+        let mut columns: Vec<Vec<f64>> = Vec::new();
+        for j in (0..self.info.group_dim).filter(|&j| !given[j]) {
+            if chosen.len() == k {
+                break;
+            }
+            let mut e = v.clone();
+            e[j] += 1.0;
+            let rj = self.model.constraint_residuals(q, &e);
+            let col: Vec<f64> = (0..k).map(|i| rj[i] - r0[i]).collect();
+            let norm = col.iter().map(|x| x * x).sum::<f64>().sqrt();
+            // Independent of the chosen columns (Gram–Schmidt)?
+            let mut w = col.clone();
+            for b in &basis {
+                let d: f64 = w.iter().zip(b).map(|(x, y)| x * y).sum();
+                for (x, y) in w.iter_mut().zip(b) {
+                    *x -= d * y;
+                }
+            }
+            let rest = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm > 0.0 && rest > 1e-9 * norm {
+                basis.push(w.iter().map(|x| x / rest).collect());
+                chosen.push(j);
+                columns.push(col);
+            }
+        }
+        if chosen.is_empty() {
+            return self.initial_state(q, &v).map(|x| (x, Vec::new()));
+        }
+        // Least squares: (WᵀW) x = −Wᵀ r0 over the chosen columns.
+        let s = chosen.len();
+        let ata = DMatrix::from_fn(s, s, |a, b| {
+            (0..k).map(|i| columns[a][i] * columns[b][i]).sum::<f64>()
+        });
+        let atb = nalgebra::DVector::from_fn(s, |a, _| {
+            -(0..k).map(|i| columns[a][i] * r0[i]).sum::<f64>()
+        });
+        let Some(x) = ata.cholesky().map(|c| c.solve(&atb)) else {
+            return self.initial_state(q, &v).map(|x| (x, Vec::new()));
+        };
+        let mut solved = Vec::with_capacity(s);
+        for (a, &j) in chosen.iter().enumerate() {
+            v[j] += x[a];
+            solved.push((j, v[j]));
+        }
+        self.initial_state(q, &v).map(|x| (x, solved))
     }
 
     /// Simulates from coordinates and velocities ([`Simulation::initial_state`]).

@@ -1,0 +1,178 @@
+//! Classic nonholonomic systems beyond the thesis (`models/classic/`):
+//! Ostrowski's snakeboard and the Chaplygin sleigh. They agree with their
+//! unreduced equations and with the literature's closed forms, their
+//! constrained fiber bases are regular wherever the constraint
+//! distribution is, and they simulate from natural initial conditions.
+
+use routh::compile::{compile, Options, Source};
+use routh::mechanics::{reduce, report, verify::verify, Reduction};
+use routh::model::{load, Model};
+use routh::nalgebra::DVector;
+use routh::simulate::Simulation;
+use routh::{Interpreted, Reduced};
+
+use crate::models::models_dir;
+
+const CLASSIC: [&str; 2] = ["chaplygin_sleigh", "snakeboard"];
+
+fn path(name: &str) -> std::path::PathBuf {
+    models_dir().join("classic").join(format!("{name}.model"))
+}
+
+fn derive(name: &str) -> (Model, Reduction) {
+    let m = load(path(name)).expect("the classic models check");
+    let r = reduce(&m).unwrap_or_else(|e| panic!("{name} does not reduce: {e}"));
+    (m, r)
+}
+
+fn interpreted(name: &str) -> Interpreted {
+    let c = compile(Source::File(&path(name)), &Options::default()).expect("compiles");
+    Interpreted::from_compiled(&c).expect("interprets")
+}
+
+#[test]
+fn classic_models_agree_with_their_unreduced_equations() {
+    for name in CLASSIC {
+        let (m, mut r) = derive(name);
+        let v = verify(&m, &mut r, 100, 11).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            v.max_relative_error < 1e-9,
+            "{name}: reduced and unreduced differ by {:e}",
+            v.max_relative_error
+        );
+    }
+}
+
+#[test]
+fn classic_reports_are_snapshots() {
+    for name in CLASSIC {
+        let (m, r) = derive(name);
+        insta::assert_snapshot!(format!("classic_{name}"), report::text(&m, &r));
+    }
+}
+
+/// The row-reduced kernel of the snakeboard's constraints is
+/// `(r cot φ, 0, 1)`, with a pole at `φ = 0` (going straight) although the
+/// constraints keep their rank there. The basis routh chooses is
+/// `(r cos φ, 0, sin φ)`: finite and non-zero at every steering angle.
+#[test]
+fn the_snakeboard_basis_is_regular_where_the_constraints_are() {
+    let (_, mut r) = derive("snakeboard");
+    let f = r.constraint_basis.clone().expect("a constrained fiber");
+    assert_eq!((f.rows(), f.cols()), (3, 1));
+    let want = ["r*cos(phi)", "0", "sin(phi)"];
+    for (i, src) in want.iter().enumerate() {
+        let w = routh::syntax::parse_expr(&mut r.cas, src).unwrap();
+        assert!(
+            r.cas.equal(f.get(i, 0), w).unwrap(),
+            "f[{i}] = {}, want {src}",
+            r.cas.to_text(f.get(i, 0))
+        );
+    }
+    // Every object of the reduction is finite at φ = 0 and at φ = π.
+    let sys = interpreted("snakeboard");
+    for phi in [0.0, std::f64::consts::PI, 1e-12] {
+        let shape = DVector::from_vec(vec![0.3, phi]);
+        let a = sys
+            .nonholonomic_connection(&shape)
+            .expect("a nonholonomic connection");
+        assert!(a.iter().all(|x| x.is_finite()), "A_nh at phi = {phi}: {a}");
+        let x = DVector::from_vec(vec![0.1, 0.2, 0.3, 0.7, 0.3, phi]);
+        let u = DVector::from_vec(vec![0.4, -0.2]);
+        let dx = sys.rhs(0.0, &x, &u);
+        assert!(dx.iter().all(|x| x.is_finite()), "rhs at phi = {phi}: {dx}");
+    }
+}
+
+/// The snakeboard started straight (φ = 0, rolling forward) rolls
+/// straight on, and a wave of the steering that crosses φ = 0 integrates
+/// through it (a pole there stopped the integrator at t ≈ 3.8).
+#[test]
+fn the_snakeboard_simulates_through_straight_steering() {
+    let sys = interpreted("snakeboard");
+    // Coordinates x, y, theta, psi, phi.
+    let q = DVector::zeros(5);
+    let mut v = DVector::zeros(5);
+    v[0] = 1.0;
+    let run = Simulation::new(&sys)
+        .t_end(5.0)
+        .run_from(&q, &v)
+        .expect("rolling straight is admissible");
+    let x = run.column("x").unwrap();
+    let y = run.column("y").unwrap();
+    assert!(
+        (x[x.len() - 1] - 5.0).abs() < 1e-9,
+        "x = {}",
+        x[x.len() - 1]
+    );
+    assert!(y.iter().all(|y| y.abs() < 1e-12));
+
+    let mut q = DVector::zeros(5);
+    q[4] = 0.3;
+    let mut given = vec![false; 5];
+    given[0] = true;
+    let mut sim = Simulation::new(&sys)
+        .input(|t| DVector::from_vec(vec![t.sin(), 0.5 * t.cos()]))
+        .t_end(10.0);
+    let (x0, solved) = sim
+        .initial_state_completing(&q, &v, &given)
+        .expect("the heading rate follows from the forward speed");
+    // −2 sin φ ẋ + 2 r cos φ θ̇ = 0 at θ = 0 (y' = 0 by the other).
+    let theta_rate = 0.3f64.tan() / 0.5;
+    let got: Vec<(usize, f64)> = solved;
+    assert_eq!(got.len(), 2, "{got:?}");
+    assert_eq!((got[0].0, got[1].0), (1, 2));
+    assert!(got[0].1.abs() < 1e-12 && (got[1].1 - theta_rate).abs() < 1e-12);
+    let run = sim.run(x0).expect("integrates through phi = 0");
+    let phi = run.column("phi").unwrap();
+    assert!(phi.iter().any(|&p| p < 0.0) && phi.iter().any(|&p| p > 0.0));
+    assert_eq!(*run.column("t").unwrap().last().unwrap(), 10.0);
+}
+
+/// Velocities that no choice of the others makes admissible are still
+/// refused: the sleigh cannot slide sideways.
+#[test]
+fn completing_velocities_refuses_what_cannot_be_admissible() {
+    let sys = interpreted("chaplygin_sleigh");
+    let q = DVector::zeros(4);
+    let mut v = DVector::zeros(4);
+    v[1] = 1.0; // y' across the knife edge at theta = 0
+    let mut given = vec![false; 4];
+    given[1] = true;
+    let e = Simulation::new(&sys)
+        .initial_state_completing(&q, &v, &given)
+        .unwrap_err();
+    assert!(e.to_string().contains("violate constraint 1"), "{e}");
+}
+
+/// Without the sliding mass, the sleigh's body velocities obey
+/// `v̇ = a ω²`, `ω̇ = −m a v ω / (I + m a²)` (Bloch, Nonholonomic Mechanics
+/// and Control, §1.7), with `v = ξ_x`, `ω = ξ_θ` at the knife edge.
+#[test]
+fn the_chaplygin_sleigh_is_the_closed_form() {
+    let mut sys = interpreted("chaplygin_sleigh");
+    sys.set_parameter("m_s", 0.0).unwrap();
+    let (m, i, a) = (1.0, 0.2, 0.5);
+    // State x, y, theta, p_1, p_2, s; p_1 = m v, p_2 = (I + m a²) ω.
+    for (k, &(v, w)) in [(0.7, 0.3), (-0.4, 1.1), (1.3, -0.8)].iter().enumerate() {
+        let x = DVector::from_vec(vec![
+            0.1,
+            -0.2,
+            0.3 * k as f64,
+            m * v,
+            (i + m * a * a) * w,
+            0.0,
+        ]);
+        let u = DVector::from_vec(vec![0.0]);
+        let dx = sys.rhs(0.0, &x, &u);
+        let xi = sys.body_velocity(0.0, &x, &u);
+        assert!((xi[0] - v).abs() < 1e-14 && xi[1].abs() < 1e-14 && (xi[2] - w).abs() < 1e-14);
+        let vdot = dx[3] / m;
+        let wdot = dx[4] / (i + m * a * a);
+        assert!((vdot - a * w * w).abs() < 1e-13, "v' = {vdot}");
+        assert!(
+            (wdot + m * a * v * w / (i + m * a * a)).abs() < 1e-13,
+            "w' = {wdot}"
+        );
+    }
+}
