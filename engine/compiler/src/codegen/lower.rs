@@ -441,9 +441,12 @@ fn build(
     Ok((p, outs))
 }
 
+/// Programs longer than this (operations) keep the greedy choice of forms.
+const REFINE_MAX: usize = 2000;
+
 /// Which candidate form of each output makes the program cheapest: greedily
-/// first, then (for a handful of choices) revisited with every other output
-/// in place.
+/// first, then (for a handful of choices, in programs up to [`REFINE_MAX`]
+/// operations) revisited with every other output in place.
 fn choose_forms(
     cas: &Cas,
     base: &Program,
@@ -471,7 +474,9 @@ fn choose_forms(
     let open: Vec<usize> = (0..candidates.len())
         .filter(|&i| candidates[i].len() > 1)
         .collect();
-    if !open.is_empty() && open.len() <= 12 {
+    // Revisiting rebuilds the whole program per trial: worth it for the
+    // small programs whose every operation counts, not for long ones.
+    if !open.is_empty() && open.len() <= 12 && greedy.len() <= REFINE_MAX {
         let mut cost = total(&choice)?;
         for _round in 0..2 {
             let mut improved = false;

@@ -728,21 +728,19 @@ impl Program {
             let c = self.c(mag);
             return Ok(self.mul(c, inner));
         }
-        // The atom in most terms (the smallest such, for determinism).
-        let mut counts: Vec<(Atom, usize)> = Vec::new();
+        // The atom in most terms (the smallest such, for determinism: the
+        // choice is a total order, so the map's order never shows).
+        let mut counts: HashMap<Atom, usize> = HashMap::default();
         for t in &terms {
             for &(a, _) in &t.atoms {
-                match counts.binary_search_by(|(x, _)| x.cmp(&a)) {
-                    Ok(i) => counts[i].1 += 1,
-                    Err(i) => counts.insert(i, (a, 1)),
-                }
+                *counts.entry(a).or_insert(0) += 1;
             }
         }
         let best = counts
             .iter()
-            .filter(|(_, n)| *n >= 2)
-            .max_by(|x, y| x.1.cmp(&y.1).then(y.0.cmp(&x.0)))
-            .map(|&(a, _)| a);
+            .filter(|(_, n)| **n >= 2)
+            .max_by(|x, y| x.1.cmp(y.1).then(y.0.cmp(x.0)))
+            .map(|(&a, _)| a);
         let Some(atom) = best else {
             return self.linear_sum(cas, &terms);
         };

@@ -218,26 +218,35 @@ impl Implicits {
         }
         let blk = self.blocks[b].clone();
         let (n, k) = (blk.rows(), blk.cols());
-        let dm: Vec<ExprId> = blk
-            .matrix
-            .entries()
-            .iter()
-            .map(|&e| cas.diff(e, x))
-            .collect();
+        // ∂M and each ∂R entry in canonical form; the unknowns X of this
+        // object appear in neither, so `∂R − (∂M) X` is zero exactly when
+        // ∂R and the ∂M entries it multiplies are, and needs no further
+        // normalisation (whose expansion was most of a long chain's cost).
+        let is_zero =
+            |cas: &Cas, e: ExprId| cas.arena().as_num(e).is_some_and(num_traits::Zero::is_zero);
+        let mut dm = Vec::with_capacity(n * n);
+        for &e in blk.matrix.entries() {
+            let d = cas.diff(e, x);
+            dm.push(cas.simplify(d)?);
+        }
         let xs: Vec<ExprId> = blk.unknowns.iter().map(|s| cas.symbol(s.clone())).collect();
         let mut data = Vec::with_capacity(n * k);
         let mut zero = true;
         for i in 0..n {
             for j in 0..k {
-                let mut terms = vec![self.diff(cas, blk.rhs.get(i, j), x)?];
+                let dr = self.diff(cas, blk.rhs.get(i, j), x)?;
+                let dr = cas.simplify(dr)?;
+                let mut terms = vec![dr];
+                zero &= is_zero(cas, dr);
                 for l in 0..n {
+                    if is_zero(cas, dm[i * n + l]) {
+                        continue;
+                    }
+                    zero = false;
                     let p = cas.mul2(dm[i * n + l], xs[l * k + j]);
                     terms.push(cas.neg(p));
                 }
-                let s = cas.add(&terms);
-                let s = cas.simplify(s)?;
-                zero &= cas.arena().as_num(s).is_some_and(num_traits::Zero::is_zero);
-                data.push(s);
+                data.push(cas.add(&terms));
             }
         }
         let d = match zero {
