@@ -1,8 +1,10 @@
-//! Classic nonholonomic systems beyond the thesis (`models/classic/`):
-//! Ostrowski's snakeboard and the Chaplygin sleigh. They agree with their
-//! unreduced equations and with the literature's closed forms, their
-//! constrained fiber bases are regular wherever the constraint
-//! distribution is, and they simulate from natural initial conditions.
+//! Classic systems beyond the thesis (`models/classic/`): Ostrowski's
+//! snakeboard, the Chaplygin sleigh, and three-link chains as `routh new
+//! chain` writes them (the kinematic snake, Purcell's swimmer, the floating
+//! snake). They agree with their unreduced equations and with the
+//! literature's closed forms, their constrained fiber bases are regular
+//! wherever the constraint distribution is, and they simulate from natural
+//! initial conditions.
 
 use routh::compile::{compile, Options, Source};
 use routh::mechanics::{reduce, report, verify::verify, Reduction};
@@ -13,7 +15,28 @@ use routh::{Interpreted, Reduced};
 
 use crate::models::models_dir;
 
-const CLASSIC: [&str; 2] = ["chaplygin_sleigh", "snakeboard"];
+const CLASSIC: [&str; 5] = [
+    "chaplygin_sleigh",
+    "floating_snake",
+    "kinematic_snake",
+    "purcell_swimmer",
+    "snakeboard",
+];
+
+/// The classic chains are what `routh new chain` writes.
+#[test]
+fn the_classic_chains_are_what_new_chain_writes() {
+    use routh::model::chain::{Chain, Physics};
+    for (name, physics) in [
+        ("floating_snake", Physics::Inertial),
+        ("kinematic_snake", Physics::Wheels),
+        ("purcell_swimmer", Physics::Rft),
+    ] {
+        let file = std::fs::read_to_string(path(name)).unwrap();
+        let written = Chain::new(name, 3, physics).model().unwrap();
+        assert_eq!(file, written, "{name} is not what `routh new chain` writes");
+    }
+}
 
 fn path(name: &str) -> std::path::PathBuf {
     models_dir().join("classic").join(format!("{name}.model"))
