@@ -858,6 +858,33 @@ fn reproduce(chapters: &[u32], out: &Path) -> Result<String, Failure> {
     ))
 }
 
+/// A file created (or truncated) at the first write.
+struct FileOnWrite {
+    path: PathBuf,
+    file: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+impl std::io::Write for FileOnWrite {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match &mut self.file {
+            Some(f) => f.write(buf),
+            None => {
+                let f = std::fs::File::create(&self.path).map_err(|e| {
+                    std::io::Error::new(e.kind(), format!("{}: {e}", self.path.display()))
+                })?;
+                self.file.insert(std::io::BufWriter::new(f)).write(buf)
+            }
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        match &mut self.file {
+            Some(f) => f.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
 /// `routh simulate`: the CSV goes to `out` (then a summary is printed) or
 /// is the output; a progress bar shows on a terminal.
 fn simulate(
@@ -890,7 +917,18 @@ fn simulate(
         );
         let _ = e.flush();
     };
-    let result = routh_analysis::simulate::command::simulate(model, &request, progress);
+    // The CSV streams to the file or to standard output as the run goes.
+    // The file is created at the first row, so a run refused before it
+    // leaves none behind.
+    let mut sink: Box<dyn Write> = match out {
+        Some(path) => Box::new(FileOnWrite {
+            path: path.to_path_buf(),
+            file: None,
+        }),
+        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+    };
+    let result = routh_analysis::simulate::command::simulate(model, &request, progress, &mut sink);
+    drop(sink);
     if tty {
         // Clear the bar (it is only drawn on a terminal).
         eprint!("\r{:60}\r", "");
@@ -910,14 +948,13 @@ fn simulate(
             list.join(", ")
         );
     }
-    let traj = &outcome.trajectory;
-    let csv = traj.to_csv();
-    let s = &traj.stats;
+    let run = &outcome.run;
+    let s = &run.stats;
     let summary = format!(
         "simulated {} to t = {}{}: {} steps ({} rejected), {} right-hand sides, {} Jacobians, in {:.1} ms",
         outcome.model.name,
-        traj.last().map_or(0.0, |r| r[0]),
-        traj.stopped.map_or(String::new(), |t| format!(" (stopped at {t})")),
+        run.last.as_ref().map_or(0.0, |r| r[0]),
+        run.stopped.map_or(String::new(), |t| format!(" (stopped at {t})")),
         s.steps,
         s.rejected,
         s.rhs_evals,
@@ -925,17 +962,15 @@ fn simulate(
         start.elapsed().as_secs_f64() * 1e3
     );
     match out {
-        Some(path) => {
-            crate::commands::write(path, &csv)?;
-            Ok(format!(
-                "{summary}\nwrote {} rows to {}",
-                traj.rows.len(),
-                path.display()
-            ))
-        }
+        Some(path) => Ok(format!(
+            "{summary}\nwrote {} rows to {}",
+            run.rows,
+            path.display()
+        )),
         None => {
             eprintln!("{summary}");
-            Ok(csv.trim_end().to_string())
+            // The CSV is out already.
+            Ok(String::new())
         }
     }
 }
@@ -947,7 +982,9 @@ fn main() -> ExitCode {
             use std::io::Write as _;
             // A closed pipe (`routh derive ... | head`) is not an error.
             let mut stdout = std::io::stdout().lock();
-            let _ = writeln!(stdout, "{out}");
+            if !out.is_empty() {
+                let _ = writeln!(stdout, "{out}");
+            }
             ExitCode::SUCCESS
         }
         Err(failure) => {

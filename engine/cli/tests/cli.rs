@@ -1201,3 +1201,41 @@ fn new_chain_writes_a_model_that_derives() {
     assert!(err.contains("--lengths"), "{err}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The trajectory streams as it is computed: to standard output or to
+/// `--out`, the same text; a run refused before its first row writes
+/// nothing; samples closer than floating point can tell apart are refused.
+#[test]
+fn simulate_streams_its_trajectory() {
+    let beanie = model("beanie");
+    let args = ["simulate", &beanie, "--input", "phi'=cos(t)", "--samples", "2001"];
+    let (code, stdout, err) = routh(&args);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(stdout.lines().count(), 2002, "a header and 2001 rows");
+    let dir = scratch("stream");
+    let mut to_file = args.to_vec();
+    to_file.extend(["--out", dir.to_str().unwrap()]);
+    let (code, out, err) = routh(&to_file);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("wrote 2001 rows"), "{out}");
+    let file = std::fs::read_to_string(dir.join("beanie.csv")).unwrap();
+    assert_eq!(file.trim_end(), stdout.trim_end());
+
+    let chaplygin = model("chaplygin_beanie");
+    let refused = scratch("stream-refused");
+    let (code, out, _) = routh(&[
+        "simulate",
+        &chaplygin,
+        "--init",
+        "y'=1",
+        "--out",
+        refused.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{out}");
+    assert!(!refused.join("chaplygin_beanie.csv").exists());
+
+    let (code, out, err) = routh(&["simulate", &beanie, "--samples", "100000000000000000"]);
+    assert_eq!(code, 2, "{out}");
+    assert!(out.is_empty(), "{out}");
+    assert!(err.contains("closer than the numbers can tell apart"), "{err}");
+}

@@ -14,7 +14,7 @@ use std::path::Path;
 use nalgebra::DVector;
 
 use super::ode::{Method, Options};
-use super::{Simulation, Trajectory};
+use super::{csv_row, Simulation, Streamed};
 use routh_compiler::cas::{Cas, Symbol};
 use routh_compiler::interpret::Interpreted;
 use routh_compiler::model::{self, Model};
@@ -90,8 +90,9 @@ impl std::error::Error for Error {}
 
 /// A simulated model file.
 pub struct Outcome {
-    /// The trajectory.
-    pub trajectory: Trajectory,
+    /// The run: its columns, how many rows were written, the last one, the
+    /// solver's statistics.
+    pub run: Streamed,
     /// The model as simulated (with the inputs as its drives).
     pub model: Model,
     /// Free inputs left at zero.
@@ -210,12 +211,14 @@ fn with_inputs(path: &Path, base: Model, inputs: &[String]) -> Result<Model, Str
     Ok(m)
 }
 
-/// Simulates a model file as `request` says; `progress` is called with the
-/// time after every step.
+/// Simulates a model file as `request` says, writing the trajectory to
+/// `csv` as it goes (memory stays bounded however many samples are asked
+/// for); `progress` is called with the time after every step.
 pub fn simulate(
     path: &Path,
     request: &Request,
     progress: impl FnMut(f64),
+    csv: &mut dyn std::io::Write,
 ) -> Result<Outcome, Error> {
     let model = load(path, &request.inputs)?;
     let sys = Interpreted::new(&model).map_err(|e| Error::Run(format!("error: {e}")))?;
@@ -228,14 +231,30 @@ pub fn simulate(
         .on_step(progress);
     let coords = model.coordinates();
     let mut solved = Vec::new();
-    let trajectory = sim
+    let mut written: std::io::Result<()> = Ok(());
+    let mut line = String::new();
+    let run = sim
         .initial_state_completing(&q, &v, &given)
         .and_then(|(x0, s)| {
             solved = s
                 .into_iter()
                 .map(|(i, value)| (format!("{}'", coords[i]), value))
                 .collect();
-            sim.run(x0)
+            // The header with the first row: a run refused before it
+            // writes nothing.
+            let mut header = Some(sim.columns().join(",") + "\n");
+            sim.run_each(x0, |row, _| {
+                if written.is_err() {
+                    return false;
+                }
+                line.clear();
+                if let Some(h) = header.take() {
+                    line.push_str(&h);
+                }
+                csv_row(&mut line, row);
+                written = csv.write_all(line.as_bytes());
+                written.is_ok()
+            })
         })
         .map_err(|e| match e {
         super::SimError::Constraint { index, residual } => Error::Setting(format!(
@@ -248,8 +267,15 @@ pub fn simulate(
             Error::Run(format!("error: {e}"))
         }
     })?;
+    match written.and_then(|()| csv.flush()) {
+        // A closed pipe (`routh simulate … | head`) ends the run, quietly.
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            return Err(Error::Run(format!("error: writing the trajectory: {e}")));
+        }
+        _ => {}
+    }
     Ok(Outcome {
-        trajectory,
+        run,
         model,
         zero_inputs,
         solved,

@@ -5,4 +5,4 @@ pub mod ode;
 mod run;
 
 pub use ode::{Method, Options, SolveError, Stats};
-pub use run::{SimError, Simulation, Solved, Trajectory};
+pub use run::{csv_row, SimError, Simulation, Solved, Streamed, Trajectory};

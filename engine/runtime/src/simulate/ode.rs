@@ -298,33 +298,78 @@ fn drive<S: System>(
     times: &[f64],
     opts: &Options,
     observer: &mut dyn FnMut(f64, &[f64]) -> Control,
-    mut event: Option<Event<'_>>,
+    event: Option<Event<'_>>,
 ) -> Result<Solution, SolveError> {
-    let t_end = *times.last().expect("validated");
-    let n = x0.len();
-    let mut stepper = Stepper::new(sys, t0, x0, t_end, opts)?;
     let mut out_t = Vec::with_capacity(times.len());
     let mut out_x = Vec::with_capacity(times.len());
+    let (stats, stopped) = drive_each(
+        sys,
+        t0,
+        x0,
+        (times.len(), &|i| times[i]),
+        opts,
+        observer,
+        event,
+        &mut |t, x| {
+            out_t.push(t);
+            out_x.push(x.to_vec());
+            Control::Continue
+        },
+    )?;
+    Ok(Solution {
+        t: out_t,
+        x: out_x,
+        stats,
+        stopped,
+    })
+}
+
+/// The output times of [`drive_each`]: how many, and the `i`-th (validated
+/// by the caller: finite, strictly increasing, none before `t0`).
+pub(crate) type Times<'t> = (usize, &'t dyn Fn(usize) -> f64);
+
+/// The integration of [`drive`], handing each sample to `sample` as it is
+/// reached instead of keeping it (memory bounded by the state's size);
+/// `sample` returning [`Control::Stop`] ends the integration there. Returns
+/// the statistics and the stopping time.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn drive_each<S: System>(
+    sys: &mut S,
+    t0: f64,
+    x0: &[f64],
+    (count, time): Times<'_>,
+    opts: &Options,
+    observer: &mut dyn FnMut(f64, &[f64]) -> Control,
+    mut event: Option<Event<'_>>,
+    sample: &mut dyn FnMut(f64, &[f64]) -> Control,
+) -> Result<(Stats, Option<f64>), SolveError> {
+    let t_end = time(count - 1);
+    let n = x0.len();
+    let mut stepper = Stepper::new(sys, t0, x0, t_end, opts)?;
+    let mut emitted = 0usize;
+    let mut last: Option<f64> = None;
     let mut stop = None;
     let mut x = vec![0.0; n];
     loop {
         // The samples up to the step's end (or the event).
         let until = stop.unwrap_or(stepper.t());
-        while out_t.len() < times.len() && times[out_t.len()] <= until {
-            let t = times[out_t.len()];
+        while emitted < count && time(emitted) <= until {
+            let t = time(emitted);
             stepper.interpolate(t, &mut x);
-            out_t.push(t);
-            out_x.push(x.clone());
+            emitted += 1;
+            last = Some(t);
+            if sample(t, &x) == Control::Stop {
+                return Ok((*stepper.stats(), Some(t)));
+            }
         }
         if let Some(ts) = stop {
-            if out_t.last() != Some(&ts) {
+            if last != Some(ts) {
                 stepper.interpolate(ts, &mut x);
-                out_t.push(ts);
-                out_x.push(x.clone());
+                sample(ts, &x);
             }
             break;
         }
-        if out_t.len() == times.len() {
+        if emitted == count {
             break;
         }
         stepper.step()?;
@@ -352,16 +397,11 @@ fn drive<S: System>(
             stop = Some(stepper.t());
         }
     }
-    Ok(Solution {
-        t: out_t,
-        x: out_x,
-        stats: *stepper.stats(),
-        stopped: stop,
-    })
+    Ok((*stepper.stats(), stop))
 }
 
 /// Output times: finite, strictly increasing, none before `t0`.
-fn validate_times(t0: f64, times: &[f64]) -> Result<(), SolveError> {
+pub(crate) fn validate_times(t0: f64, times: &[f64]) -> Result<(), SolveError> {
     if times.is_empty() {
         return Err(SolveError::BadInput("no output times".into()));
     }

@@ -15,6 +15,8 @@
 use crate::prelude::*;
 use core::fmt::Write as _;
 
+use core::cell::RefCell;
+
 use nalgebra::DMatrix;
 
 use super::ode::{self, Control, Method, Options, SolveError, Stats, System};
@@ -360,7 +362,46 @@ impl<'m, M: Reduced> Simulation<'m, M> {
     }
 
     /// Simulates from a reduced state.
-    pub fn run(mut self, x0: M::State) -> Result<Trajectory, SimError> {
+    pub fn run(self, x0: M::State) -> Result<Trajectory, SimError> {
+        let mut rows = Vec::new();
+        let mut states = Vec::new();
+        let run = self.run_each(x0, |row, x| {
+            rows.push(row.to_vec());
+            states.push(x.to_vec());
+            true
+        })?;
+        Ok(Trajectory {
+            columns: run.columns,
+            rows,
+            states,
+            state_names: run.state_names,
+            stats: run.stats,
+            stopped: run.stopped,
+        })
+    }
+
+    /// The columns of the rows a run produces: `t`, each coordinate, each
+    /// velocity (`x'`), each momentum, each output.
+    pub fn columns(&self) -> Vec<String> {
+        let info = &self.info;
+        let mut columns = vec!["t".to_string()];
+        columns.extend(info.coordinates.iter().cloned());
+        columns.extend(info.coordinates.iter().map(|c| format!("{c}'")));
+        columns.extend(momenta(info).iter().map(|&i| info.state[i].clone()));
+        columns.extend(info.outputs.iter().cloned());
+        columns
+    }
+
+    /// Simulates from a reduced state, handing each sample to `each` as it
+    /// is reached (its row, in [`Streamed::columns`] order, and the reduced
+    /// state) instead of keeping it: memory stays bounded by one sample
+    /// however many there are. `each` returning `false` ends the run there
+    /// (a writer that failed, say).
+    pub fn run_each(
+        mut self,
+        x0: M::State,
+        mut each: impl FnMut(&[f64], &[f64]) -> bool,
+    ) -> Result<Streamed, SimError> {
         let ns = self.info.state.len();
         if x0.len() != ns {
             return Err(SimError::BadInput(format!(
@@ -375,13 +416,24 @@ impl<'m, M: Reduced> Simulation<'m, M> {
                 self.t_end, self.t0
             )));
         }
-        let times = match self.times.take() {
-            Some(ts) => ts,
+        let list = self.times.take();
+        let (t0, t_end) = (self.t0, self.t_end);
+        let n = self.samples.max(2);
+        let uniform = move |i: usize| t0 + (t_end - t0) * i as f64 / (n - 1) as f64;
+        let times: ode::Times<'_> = match &list {
+            Some(ts) => {
+                ode::validate_times(t0, ts).map_err(|e| SimError::BadInput(e.to_string()))?;
+                (ts.len(), &|i| ts[i])
+            }
             None => {
-                let n = self.samples.max(2);
-                (0..n)
-                    .map(|i| self.t0 + (self.t_end - self.t0) * i as f64 / (n - 1) as f64)
-                    .collect()
+                // Too many samples for the span: neighbours would coincide.
+                let ends = [(0, 1), (n - 2, n - 1)];
+                if ends.iter().any(|&(a, b)| uniform(b) <= uniform(a)) {
+                    return Err(SimError::BadInput(format!(
+                        "{n} samples from {t0} to {t_end} are closer than the numbers can tell apart: ask for fewer"
+                    )));
+                }
+                (n, &uniform)
             }
         };
         let jacobian = !matches!(self.law, Law::Feedback(_));
@@ -389,57 +441,95 @@ impl<'m, M: Reduced> Simulation<'m, M> {
         let mut progress = self.progress.take();
         let names = self.info.state.clone();
         let inputs = self.info.inputs.clone();
-        let sol = {
-            let mut sys = Closed {
-                model: self.model,
-                law: &mut self.law,
-                x: x0.clone(),
-                nu: inputs.len(),
-                inputs: &inputs,
-                names: &names,
-                jacobian,
-                failure: None,
-            };
-            let r = match stop.as_mut() {
-                Some(rule) => ode::solve_until(
-                    &mut sys,
-                    self.t0,
-                    x0.as_slice(),
-                    &times,
-                    &self.options,
-                    |t, _| {
-                        if let Some(p) = progress.as_mut() {
-                            p(t);
-                        }
-                        Control::Continue
-                    },
-                    |t, x| rule(t, x),
-                ),
-                None => ode::solve_with(
-                    &mut sys,
-                    self.t0,
-                    x0.as_slice(),
-                    &times,
-                    &self.options,
-                    |t, _| {
-                        if let Some(p) = progress.as_mut() {
-                            p(t);
-                        }
-                        Control::Continue
-                    },
-                ),
-            };
-            match r {
-                Ok(sol) => sol,
-                Err(e) => {
-                    return Err(match sys.failure.take() {
-                        Some(f) => f,
-                        None => SimError::Solve(describe(&e, &names)),
-                    })
-                }
+        let momenta = momenta(&self.info);
+        let columns = self.columns();
+        let law = RefCell::new(core::mem::replace(&mut self.law, Law::Zero));
+        let model = self.model;
+        let nu = inputs.len();
+        // The row of a sample (inputs as the law gives them there).
+        let mut failure: Option<SimError> = None;
+        let mut count = 0usize;
+        let mut last: Option<Vec<f64>> = None;
+        let mut x = M::State::zeros(ns);
+        let mut row = Vec::with_capacity(columns.len());
+        let mut sample = |t: f64, xs: &[f64]| -> Control {
+            x.as_mut_slice().copy_from_slice(xs);
+            let u = law.borrow_mut().eval(t, &x, nu);
+            if let Err(e) = check_inputs(&inputs, t, &u) {
+                failure = Some(e);
+                return Control::Stop;
+            }
+            row.clear();
+            row.push(t);
+            row.extend_from_slice(model.coordinates(&x).as_slice());
+            row.extend_from_slice(model.velocities(t, &x, &u).as_slice());
+            row.extend(momenta.iter().map(|&i| x[i]));
+            row.extend_from_slice(model.outputs(t, &x, &u).as_slice());
+            count += 1;
+            last = Some(row.clone());
+            match each(&row, xs) {
+                true => Control::Continue,
+                false => Control::Stop,
             }
         };
-        self.trajectory(sol)
+        let mut sys = Closed {
+            model,
+            law: &law,
+            x: x0.clone(),
+            nu,
+            inputs: &inputs,
+            names: &names,
+            jacobian,
+            failure: None,
+        };
+        let mut observer = |t: f64, _: &[f64]| {
+            if let Some(p) = progress.as_mut() {
+                p(t);
+            }
+            Control::Continue
+        };
+        let r = match stop.as_mut() {
+            Some(rule) => ode::drive_each(
+                &mut sys,
+                t0,
+                x0.as_slice(),
+                times,
+                &self.options,
+                &mut observer,
+                Some(&mut |t, x| rule(t, x)),
+                &mut sample,
+            ),
+            None => ode::drive_each(
+                &mut sys,
+                t0,
+                x0.as_slice(),
+                times,
+                &self.options,
+                &mut observer,
+                None,
+                &mut sample,
+            ),
+        };
+        if let Some(f) = failure {
+            return Err(f);
+        }
+        let (stats, stopped) = match r {
+            Ok(r) => r,
+            Err(e) => {
+                return Err(match sys.failure.take() {
+                    Some(f) => f,
+                    None => SimError::Solve(describe(&e, &names)),
+                })
+            }
+        };
+        Ok(Streamed {
+            columns,
+            state_names: names,
+            rows: count,
+            last,
+            stats,
+            stopped,
+        })
     }
 
     fn inputs(&mut self, t: f64, x: &M::State) -> Result<M::Input, SimError> {
@@ -447,39 +537,6 @@ impl<'m, M: Reduced> Simulation<'m, M> {
         let u = self.law.eval(t, x, nu);
         check_inputs(&self.info.inputs, t, &u)?;
         Ok(u)
-    }
-
-    fn trajectory(&mut self, sol: ode::Solution) -> Result<Trajectory, SimError> {
-        let info = &self.info;
-        let momenta = momenta(info);
-        let mut columns = vec!["t".to_string()];
-        columns.extend(info.coordinates.iter().cloned());
-        columns.extend(info.coordinates.iter().map(|c| format!("{c}'")));
-        columns.extend(momenta.iter().map(|&i| info.state[i].clone()));
-        columns.extend(info.outputs.iter().cloned());
-        let mut rows = Vec::with_capacity(sol.t.len());
-        let mut states = Vec::with_capacity(sol.t.len());
-        for (&t, xs) in sol.t.iter().zip(&sol.x) {
-            let mut x = M::State::zeros(xs.len());
-            x.as_mut_slice().copy_from_slice(xs);
-            let u = self.inputs(t, &x)?;
-            let mut row = Vec::with_capacity(columns.len());
-            row.push(t);
-            row.extend_from_slice(self.model.coordinates(&x).as_slice());
-            row.extend_from_slice(self.model.velocities(t, &x, &u).as_slice());
-            row.extend(momenta.iter().map(|&i| x[i]));
-            row.extend_from_slice(self.model.outputs(t, &x, &u).as_slice());
-            rows.push(row);
-            states.push(xs.clone());
-        }
-        Ok(Trajectory {
-            columns,
-            rows,
-            states,
-            state_names: self.info.state.clone(),
-            stats: sol.stats,
-            stopped: sol.stopped,
-        })
     }
 }
 
@@ -546,7 +603,7 @@ fn describe(e: &SolveError, names: &[String]) -> String {
 /// The closed loop `x' = rhs(t, x, u(t, x))` as an ODE system.
 struct Closed<'a, 'm, M: Reduced> {
     model: &'m M,
-    law: &'a mut Law<'m, M>,
+    law: &'a RefCell<Law<'m, M>>,
     /// The state, as the model's type.
     x: M::State,
     nu: usize,
@@ -564,7 +621,7 @@ impl<M: Reduced> System for Closed<'_, '_, M> {
 
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
         self.x.as_mut_slice().copy_from_slice(x);
-        let u = self.law.eval(t, &self.x, self.nu);
+        let u = self.law.borrow_mut().eval(t, &self.x, self.nu);
         if let Err(e) = check_inputs(self.inputs, t, &u) {
             let msg = e.to_string();
             self.failure = Some(e);
@@ -586,7 +643,7 @@ impl<M: Reduced> System for Closed<'_, '_, M> {
             return Ok(false);
         }
         self.x.as_mut_slice().copy_from_slice(x);
-        let u = self.law.eval(t, &self.x, self.nu);
+        let u = self.law.borrow_mut().eval(t, &self.x, self.nu);
         let j = self.model.jacobian(t, &self.x, &u);
         let (r, c) = j.shape();
         for a in 0..r {
@@ -596,6 +653,37 @@ impl<M: Reduced> System for Closed<'_, '_, M> {
         }
         Ok(true)
     }
+}
+
+/// What [`Simulation::run_each`] reports besides the samples it handed
+/// on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Streamed {
+    /// Column names of the rows (as [`Trajectory::columns`]).
+    pub columns: Vec<String>,
+    /// The names of the state's entries.
+    pub state_names: Vec<String>,
+    /// How many rows were handed on.
+    pub rows: usize,
+    /// The last row.
+    pub last: Option<Vec<f64>>,
+    /// Solver statistics.
+    pub stats: Stats,
+    /// The time the run stopped early (the stopping condition, or `each`
+    /// asking to), if it did.
+    pub stopped: Option<f64>,
+}
+
+/// Appends one CSV line (with its newline), as [`Trajectory::to_csv`]
+/// writes each row.
+pub fn csv_row(s: &mut String, row: &[f64]) {
+    for (i, v) in row.iter().enumerate() {
+        if i > 0 {
+            s.push(',');
+        }
+        write_number(s, *v);
+    }
+    s.push('\n');
 }
 
 /// A simulated trajectory: at each sample, `t`, the coordinates, their
@@ -640,13 +728,7 @@ impl Trajectory {
         let mut s = self.columns.join(",");
         s.push('\n');
         for r in &self.rows {
-            for (i, v) in r.iter().enumerate() {
-                if i > 0 {
-                    s.push(',');
-                }
-                write_number(&mut s, *v);
-            }
-            s.push('\n');
+            csv_row(&mut s, r);
         }
         s
     }
