@@ -1291,7 +1291,7 @@ impl Cas {
         self.arena.add(&terms)
     }
 
-    fn mono_to_expr(&mut self, m: &Mono) -> ExprId {
+    pub(crate) fn mono_to_expr(&mut self, m: &Mono) -> ExprId {
         let mut fs = Vec::with_capacity(m.0.len());
         for &(v, e) in &m.0 {
             let g = self.gens[v as usize].expr;

@@ -110,6 +110,17 @@ fn canonical_positive(k: &[i32]) -> bool {
     k.iter().find(|&&x| x != 0).is_some_and(|&x| x > 0)
 }
 
+/// The terms of a polynomial.
+type Terms = Vec<(Mono, Q)>;
+
+/// `(variable, exponent)` pairs: part of a monomial.
+type Factors = Vec<(Var, u32)>;
+
+/// Polynomials with more terms than this are not homogenised
+/// ([`Cas::homogenised`]) or collected ([`Cas::collected`]): reading aids
+/// for the short ones, and each costs a pass over the terms.
+const HOMOGENISE_TERMS: usize = 48;
+
 impl Cas {
     /// A compact form of `e` for reading (see the module docs): the same
     /// function, as an expression in the `routh simplify` syntax.
@@ -182,18 +193,113 @@ impl Cas {
         }
         // Repeated factors as powers, each factor in its shorter form.
         let mut shorter = |cas: &mut Cas, f: &Poly| {
-            let plain = cas.poly_to_expr(f);
-            match cas.linearised(f) {
-                Some(l) if cas.text_len(l) < cas.text_len(plain) => l,
-                _ => plain,
+            let mut best = cas.poly_to_expr(f);
+            if !cas.has_trig(f) || f.len() > HOMOGENISE_TERMS {
+                return best;
             }
+            let mut len = cas.text_len(best);
+            let mut alternatives = vec![cas.collected(f)];
+            alternatives.extend(cas.linearised(f));
+            if let Some(h) = cas.homogenised(f) {
+                alternatives.push(cas.collected(&h));
+            }
+            for a in alternatives {
+                let l = cas.text_len(a);
+                if l < len {
+                    (best, len) = (a, l);
+                }
+            }
+            best
         };
         out.push(self.factored_with(p, true, &mut shorter));
         if let Some(l) = self.linearised(p) {
             out.push(l);
         }
+        if p.len() <= HOMOGENISE_TERMS {
+            out.push(self.collected(p));
+        }
+        if let Some(h) = self.homogenised(p) {
+            out.push(self.factored_expr(&h, true));
+            out.push(self.collected(&h));
+        }
         let _ = denominator;
         out
+    }
+
+    /// `p` as a sum over its products of sines and cosines, each with its
+    /// coefficient (a polynomial in the other generators) in factored form:
+    /// `(J + J_r + 2 J_w) sin²φ + m r² cos²φ`.
+    fn collected(&mut self, p: &Poly) -> ExprId {
+        let trig = |cas: &Cas, v: Var| {
+            matches!(
+                cas.gens[v as usize].kind,
+                GenKind::Cos | GenKind::Sin { .. }
+            )
+        };
+        let mut groups: BTreeMap<Factors, Terms> = BTreeMap::new();
+        for (m, q) in p.terms() {
+            let (t, rest): (Factors, Factors) = m.0.iter().partition(|&&(v, _)| trig(self, v));
+            groups
+                .entry(t)
+                .or_default()
+                .push((Mono(rest.into_iter().collect()), q.clone()));
+        }
+        let mut terms = Vec::with_capacity(groups.len());
+        for (t, coeff) in groups {
+            let c = self.factored_expr(&Poly::from_terms(coeff), true);
+            let m = self.mono_to_expr(&Mono(t.into_iter().collect()));
+            terms.push(self.arena.mul(&[c, m]));
+        }
+        self.arena.add(&terms)
+    }
+
+    /// `p` with, for each angle whose sine and cosine appear in terms of
+    /// one parity of total degree (at most 4), the lower-degree terms
+    /// multiplied by powers of `cos² + sin²` (= 1) to the highest degree:
+    /// `a + b cos²` becomes `(a + b) cos² + a sin²`, which is short when `a + b`
+    /// cancels (`m r² cos²φ + J sin²φ` rather than `J + (m r² − J) cos²φ`).
+    /// `None` if no angle qualifies.
+    fn homogenised(&self, p: &Poly) -> Option<Poly> {
+        // A reading aid for small polynomials: each angle can multiply the
+        // terms, so long ones (a long chain's) are left alone.
+        if p.len() > HOMOGENISE_TERMS {
+            return None;
+        }
+        let bud = self.budget.clone();
+        let mut pairs: Vec<(Var, Var)> = Vec::new();
+        for (v, g) in self.gens.iter().enumerate() {
+            if let GenKind::Sin { cos } = g.kind {
+                pairs.push((v as Var, cos));
+            }
+        }
+        let mut out = p.clone();
+        let mut changed = false;
+        for (sv, cv) in pairs {
+            let degree = |m: &Mono| m.degree(sv) + m.degree(cv);
+            let degrees: Vec<u32> = out.terms().iter().map(|(m, _)| degree(m)).collect();
+            let (Some(&lo), Some(&hi)) = (degrees.iter().min(), degrees.iter().max()) else {
+                continue;
+            };
+            if hi == lo || hi > 4 || degrees.iter().any(|d| (hi - d) % 2 != 0) {
+                continue;
+            }
+            let unit = Poly::var(cv)
+                .pow(2, &bud)
+                .ok()?
+                .add(&Poly::var(sv).pow(2, &bud).ok()?);
+            let mut h = Poly::zero();
+            for (m, q) in out.terms() {
+                let k = (hi - degree(m)) / 2;
+                let t = Poly::from_terms(vec![(m.clone(), q.clone())]);
+                h = h.add(&t.mul(&unit.pow(k, &bud).ok()?, &bud).ok()?);
+            }
+            if h.len() > 2 * p.len() {
+                return None;
+            }
+            out = h;
+            changed = true;
+        }
+        changed.then_some(out)
     }
 
     /// `Σ kᵢ angleᵢ` written over the symbols (angles being integer

@@ -1208,7 +1208,14 @@ fn new_chain_writes_a_model_that_derives() {
 #[test]
 fn simulate_streams_its_trajectory() {
     let beanie = model("beanie");
-    let args = ["simulate", &beanie, "--input", "phi'=cos(t)", "--samples", "2001"];
+    let args = [
+        "simulate",
+        &beanie,
+        "--input",
+        "phi'=cos(t)",
+        "--samples",
+        "2001",
+    ];
     let (code, stdout, err) = routh(&args);
     assert_eq!(code, 0, "{err}");
     assert_eq!(stdout.lines().count(), 2002, "a header and 2001 rows");
@@ -1237,5 +1244,8 @@ fn simulate_streams_its_trajectory() {
     let (code, out, err) = routh(&["simulate", &beanie, "--samples", "100000000000000000"]);
     assert_eq!(code, 2, "{out}");
     assert!(out.is_empty(), "{out}");
-    assert!(err.contains("closer than the numbers can tell apart"), "{err}");
+    assert!(
+        err.contains("closer than the numbers can tell apart"),
+        "{err}"
+    );
 }
