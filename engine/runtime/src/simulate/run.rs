@@ -488,28 +488,21 @@ impl<'m, M: Reduced> Simulation<'m, M> {
             }
             Control::Continue
         };
-        let r = match stop.as_mut() {
-            Some(rule) => ode::drive_each(
-                &mut sys,
-                t0,
-                x0.as_slice(),
-                times,
-                &self.options,
-                &mut observer,
-                Some(&mut |t, x| rule(t, x)),
-                &mut sample,
-            ),
-            None => ode::drive_each(
-                &mut sys,
-                t0,
-                x0.as_slice(),
-                times,
-                &self.options,
-                &mut observer,
-                None,
-                &mut sample,
-            ),
-        };
+        let mut event = stop
+            .as_mut()
+            .map(|rule| move |t: f64, x: &[f64]| rule(t, x));
+        let r = ode::drive_each(
+            &mut sys,
+            t0,
+            x0.as_slice(),
+            times,
+            &self.options,
+            &mut observer,
+            event
+                .as_mut()
+                .map(|e| e as &mut dyn FnMut(f64, &[f64]) -> bool),
+            &mut sample,
+        );
         if let Some(f) = failure {
             return Err(f);
         }
