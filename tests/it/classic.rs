@@ -1,5 +1,5 @@
 //! Classic systems beyond the thesis (`models/classic/`): Ostrowski's
-//! snakeboard, the Chaplygin sleigh, and three-link chains as `routh new
+//! snakeboard, the Chaplygin sleigh, Elroy's beanie, and three-link chains as `routh new
 //! chain` writes them (the kinematic snake, Purcell's swimmer, the floating
 //! snake). They agree with their unreduced equations and with the
 //! literature's closed forms, their constrained fiber bases are regular
@@ -15,8 +15,9 @@ use routh::{Interpreted, Reduced};
 
 use crate::models::models_dir;
 
-const CLASSIC: [&str; 5] = [
+const CLASSIC: [&str; 6] = [
     "chaplygin_sleigh",
+    "elroys_beanie",
     "floating_snake",
     "kinematic_snake",
     "purcell_swimmer",

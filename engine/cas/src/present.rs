@@ -212,6 +212,14 @@ impl Cas {
             best
         };
         out.push(self.factored_with(p, true, &mut shorter));
+        if let Some((factors, rest)) = self.content_factors(p) {
+            let mut fs: Vec<ExprId> = factors
+                .iter()
+                .map(|f| self.factored_expr(f, true))
+                .collect();
+            fs.push(self.factored_with(&rest, true, &mut shorter));
+            out.push(self.arena.mul(&fs));
+        }
         if let Some(l) = self.linearised(p) {
             out.push(l);
         }
@@ -224,6 +232,44 @@ impl Cas {
         }
         let _ = denominator;
         out
+    }
+
+    /// The contents of `p` with respect to its variables, taken out one
+    /// after the other, and what remains: `(m₁ + m₂)²(I₁ + I₂) + …` shows
+    /// its factor `m₁ + m₂`. `None` when no content is a polynomial of two
+    /// terms or more, or `p` is long.
+    fn content_factors(&mut self, p: &Poly) -> Option<(Vec<Poly>, Poly)> {
+        if p.len() > HOMOGENISE_TERMS {
+            return None;
+        }
+        let bud = self.budget.clone();
+        let mut rest = p.clone();
+        let mut factors = Vec::new();
+        // Variables in the order of their texts, and each factor's sign by
+        // its text: the result must not depend on the order in which the
+        // generators were met (the presentation is canonical).
+        let mut vars: Vec<(String, Var)> = p
+            .vars()
+            .into_iter()
+            .map(|v| (self.to_text(self.gens[v as usize].expr), v))
+            .collect();
+        vars.sort();
+        'outer: loop {
+            for &(_, v) in &vars {
+                let mut c = super::poly::content_in(&rest, v, &bud).ok()?;
+                if c.len() >= 2 {
+                    let e = self.poly_to_expr(&c);
+                    if self.to_text(e).starts_with('-') {
+                        c = c.neg();
+                    }
+                    rest = rest.div_exact(&c, &bud).ok()??;
+                    factors.push(c);
+                    continue 'outer;
+                }
+            }
+            break;
+        }
+        (!factors.is_empty()).then_some((factors, rest))
     }
 
     /// `p` as a sum over its products of sines and cosines, each with its
