@@ -6,7 +6,6 @@
 //! wherever the constraint distribution is, and they simulate from natural
 //! initial conditions.
 
-use routh::compile::{compile, Options, Source};
 use routh::mechanics::{reduce, report, verify::verify, Reduction};
 use routh::model::{load, Model};
 use routh::nalgebra::DVector;
@@ -50,8 +49,7 @@ fn derive(name: &str) -> (Model, Reduction) {
 }
 
 fn interpreted(name: &str) -> Interpreted {
-    let c = compile(Source::File(&path(name)), &Options::default()).expect("compiles");
-    Interpreted::from_compiled(&c).expect("interprets")
+    Interpreted::load(path(name)).expect("the classic models interpret")
 }
 
 #[test]

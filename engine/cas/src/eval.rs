@@ -302,7 +302,9 @@ pub struct Tape {
     segments: Vec<Segment>,
     /// The segments before this one are invariant (see [`Tape::prepare`]).
     setup: usize,
+    /// The runs of [`Segment::Run`].
     blocks: Vec<Block>,
+    /// The instructions of [`Segment::Ops`].
     instrs: Vec<Instr>,
     operands: Vec<u32>,
     /// Operand registers of the variadic sums and products.
@@ -475,6 +477,7 @@ impl Tape {
         let mut segments = Vec::new();
         let mut instrs = Vec::new();
         let mut setup_segments = 0;
+        let mut runs = Vec::new();
         for (bi, b) in blocks.iter().enumerate() {
             if bi == setup {
                 setup_segments = segments.len();
@@ -482,7 +485,8 @@ impl Tape {
             let w = b.kind.width();
             let words = &operands[b.start as usize..b.end as usize];
             if words.len() >= RUN * w {
-                segments.push(Segment::Run(bi as u32));
+                segments.push(Segment::Run(runs.len() as u32));
+                runs.push(b.clone());
                 continue;
             }
             let start = instrs.len() as u32;
@@ -516,7 +520,7 @@ impl Tape {
             consts,
             registers: next as usize,
             instructions: order.len(),
-            blocks,
+            blocks: runs,
         }
     }
 
