@@ -357,7 +357,22 @@ fn reduction_refuses_what_it_cannot_reduce_and_never_panics() {
             }
             Ok(_) => panic!("case {i} should be refused ({want})"),
             Err(e) if !want.is_empty() => {
-                assert!(e.message.contains(want), "case {i}: {e}")
+                assert!(e.message.contains(want), "case {i}: {e}");
+                // It points at the statements to blame, in the case's own
+                // file where they are there.
+                let shown = m.diagnose(&e).expect("a positioned error").to_string();
+                assert!(shown.contains("-->"), "case {i}: {shown}");
+                let own = stmts.lines().next().unwrap();
+                let blamed: Vec<&str> = e
+                    .at
+                    .iter()
+                    .map(|(s, _)| &m.sources.get(s.file).text[s.start as usize..s.end as usize])
+                    .collect();
+                let keyword = own.split_whitespace().next().unwrap();
+                assert!(
+                    keyword == "model" || blamed.iter().any(|b| b.starts_with(keyword)),
+                    "case {i}: blames {blamed:?}"
+                );
             }
             Err(e) => panic!("case {i} should reduce: {e}"),
         }

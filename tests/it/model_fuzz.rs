@@ -70,6 +70,12 @@ fn check(name: &str, src: &str) -> Duration {
             "an empty message for {:?}",
             shown()
         );
+        assert!(
+            item.span.is_some(),
+            "`{}` has no position, for {:?}",
+            item.message,
+            shown()
+        );
         let spans = item.span.iter().chain(item.notes.iter().map(|n| &n.span));
         for span in spans {
             let text = &d.sources.get(span.file).text;
@@ -515,7 +521,15 @@ proptest! {
                             prop_assert!(v.max_relative_error < 1e-6, "{src}\n{v:?}");
                         }
                     }
-                    Err(e) => prop_assert!(!e.message.is_empty()),
+                    Err(e) => {
+                        prop_assert!(!e.message.is_empty());
+                        // Every refusal points into the model's sources.
+                        prop_assert!(!e.at.is_empty(), "`{}` has no position\n{src}", e.message);
+                        for (span, what) in &e.at {
+                            let text = &m.sources.get(span.file).text;
+                            prop_assert!(span.end as usize <= text.len() && !what.is_empty());
+                        }
+                    }
                 }
             }
         }

@@ -47,15 +47,7 @@ impl From<CasError> for ReduceError {
     }
 }
 
-fn fail<T>(message: impl Into<String>, hint: Option<&str>) -> Result<T, ReduceError> {
-    Err(ReduceError {
-        message: message.into(),
-        hint: hint.map(String::from),
-        at: Vec::new(),
-    })
-}
-
-/// [`fail`] at statements of the model.
+/// A reduction error at statements of the model.
 fn fail_at<T>(
     message: impl Into<String>,
     at: Vec<(crate::diag::Span, String)>,
@@ -66,6 +58,23 @@ fn fail_at<T>(
         hint: hint.map(String::from),
         at,
     })
+}
+
+/// `spans` labelled as making up `what`: the first as `what`, the others as
+/// parts of it (a model's name when there are none: its ancestor's parts
+/// were combined into it).
+fn parts_at(spans: &[crate::diag::Span], what: &str) -> Vec<(crate::diag::Span, String)> {
+    spans
+        .iter()
+        .enumerate()
+        .map(|(i, &s)| {
+            let label = match i {
+                0 => what.to_string(),
+                _ => format!("part of {what}"),
+            };
+            (s, label)
+        })
+        .collect()
 }
 
 /// The thesis's Table 1 classification.
@@ -326,7 +335,12 @@ impl Ctx<'_> {
     /// The body velocity is left-invariant and the action is transitive, so
     /// `e` is invariant exactly when, written through `ξ`, it no longer
     /// depends on the group coordinates; that form is then the reduced one.
-    fn invariance(&mut self, e: ExprId, what: &str) -> Result<(), ReduceError> {
+    fn invariance(
+        &mut self,
+        e: ExprId,
+        what: &str,
+        at: Vec<(crate::diag::Span, String)>,
+    ) -> Result<(), ReduceError> {
         let b = self.body_form(e)?;
         let free = self.cas.free_symbols(b);
         if !free
@@ -366,12 +380,13 @@ impl Ctx<'_> {
             }
         }
         let term = culprit.map_or_else(|| self.cas.to_text(e), |t| self.cas.to_text(t));
-        fail(
+        fail_at(
             format!(
                 "{what} of model `{}` is not {}-invariant: the term `{term}` changes under the group action",
                 self.model.name,
                 self.model.group.name()
             ),
+            at,
             Some("reduction needs a symmetric model: the group coordinates may enter only through the symmetry (e.g. body velocities); remove or rewrite the term"),
         )
     }
@@ -383,13 +398,15 @@ impl Ctx<'_> {
         e: ExprId,
         vars: &[Symbol],
         what: &str,
+        at: Vec<(crate::diag::Span, String)>,
     ) -> Result<(Matrix, ExprId), ReduceError> {
         let h = Matrix::hessian(&mut self.cas, e, vars)?;
         for &x in h.entries() {
             let free = self.cas.free_symbols(x);
             if let Some(v) = free.iter().find(|s| vars.contains(s)) {
-                return fail(
+                return fail_at(
                     format!("{what} is not quadratic in the velocities (its second derivatives depend on `{v}`)"),
+                    at,
                     Some("routh reduces kinetic energies ½ vᵀ M(r) v minus a shape potential, and quadratic Rayleigh functions"),
                 );
             }
@@ -410,8 +427,9 @@ impl Ctx<'_> {
         let rest = self.simp(rest)?;
         let free = self.cas.free_symbols(rest);
         if let Some(v) = free.iter().find(|s| vars.contains(s)) {
-            return fail(
+            return fail_at(
                 format!("{what} has a term linear in the velocity `{v}`"),
+                at,
                 Some("routh reduces kinetic energies ½ vᵀ M(r) v minus a shape potential; gyroscopic terms are not supported"),
             );
         }
@@ -487,7 +505,7 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
 /// [`reduce`] with connections in the given form.
 pub fn reduce_with(model: &Model, form: Form) -> Result<Reduction, ReduceError> {
     let mut red = reduce_unpresented_with(model, form)?;
-    red.present()?;
+    red.present().map_err(|e| positioned(model, e))?;
     Ok(red)
 }
 
@@ -500,6 +518,20 @@ pub fn reduce_unpresented(model: &Model) -> Result<Reduction, ReduceError> {
 
 /// [`reduce_unpresented`] with connections in the given form.
 pub fn reduce_unpresented_with(model: &Model, form: Form) -> Result<Reduction, ReduceError> {
+    reduce_in(model, form).map_err(|e| positioned(model, e))
+}
+
+/// `e`, pointing at the model as a whole if it names no statement: no one
+/// statement is to blame for a derivation that outgrew its budget, say.
+fn positioned(model: &Model, mut e: ReduceError) -> ReduceError {
+    if e.at.is_empty() {
+        e.at
+            .push((model.places.name, "in the reduction of this model".into()));
+    }
+    e
+}
+
+fn reduce_in(model: &Model, form: Form) -> Result<Reduction, ReduceError> {
     let mut cx = Ctx::new(model)?;
     cx.form = form;
     let constraints: Vec<ExprId> = model.constraints.iter().map(|c| c.expr).collect();
@@ -646,15 +678,26 @@ impl<'m> Ctx<'m> {
     /// constraint (a model that breaks the symmetry is refused).
     fn check_invariance(&mut self, constraints: &[ExprId]) -> Result<(), ReduceError> {
         if let Some(l) = self.model.lagrangian {
-            self.invariance(l, "the Lagrangian")?;
+            self.invariance(l, "the Lagrangian", self.lagrangian_at())?;
         }
         if let Some(rf) = self.model.rayleigh {
-            self.invariance(rf, "the Rayleigh function")?;
+            self.invariance(rf, "the Rayleigh function", self.rayleigh_at())?;
         }
         for (i, &c) in constraints.iter().enumerate() {
-            self.invariance(c, &format!("constraint {}", i + 1))?;
+            let at = vec![(self.model.constraints[i].span, "this constraint".to_string())];
+            self.invariance(c, &format!("constraint {}", i + 1), at)?;
         }
         Ok(())
+    }
+
+    /// The statements that make up the Lagrangian, for errors.
+    fn lagrangian_at(&self) -> Vec<(crate::diag::Span, String)> {
+        parts_at(&self.model.places.lagrangian, "the Lagrangian")
+    }
+
+    /// The statements that make up the Rayleigh function, for errors.
+    fn rayleigh_at(&self) -> Vec<(crate::diag::Span, String)> {
+        parts_at(&self.model.places.rayleigh, "the Rayleigh function")
     }
 }
 
@@ -721,13 +764,15 @@ fn kinetic(
     let (model, n, m_dim, vars) = (cx.model, cx.group.dim(), cx.r.len(), cx.vars());
     let (xi, rdot) = (cx.xi.clone(), cx.rdot.clone());
     let lr = cx.at_identity(l)?;
-    let (h, rest) = cx.quadratic(lr, &vars, "the Lagrangian")?;
+    let (h, rest) = cx.quadratic(lr, &vars, "the Lagrangian", cx.lagrangian_at())?;
     let i_loc = block(&h, 0..n, 0..n);
     let b = block(&h, 0..n, n..n + m_dim);
     let ms = block(&h, n..n + m_dim, n..n + m_dim);
+    let at = cx.lagrangian_at();
     let singular = || {
-        fail(
+        fail_at(
             "the locked inertia tensor is singular: some group direction carries no inertia",
+            at.clone(),
             Some("every group coordinate must move some mass or inertia in the Lagrangian"),
         )
     };
@@ -835,11 +880,12 @@ enum InertiaInverse {
 fn dissipation(cx: &mut Ctx<'_>, red: &mut Reduction, rf: ExprId) -> Result<(), ReduceError> {
     let (n, m_dim, vars, xi) = (cx.group.dim(), cx.r.len(), cx.vars(), cx.xi.clone());
     let rr = cx.at_identity(rf)?;
-    let (h, rest) = cx.quadratic(rr, &vars, "the Rayleigh function")?;
+    let (h, rest) = cx.quadratic(rr, &vars, "the Rayleigh function", cx.rayleigh_at())?;
     if !cx.is_zero(rest)? {
         let t = cx.cas.to_text(rest);
-        return fail(
+        return fail_at(
             format!("the Rayleigh function has a part without velocities: `{t}`"),
+            cx.rayleigh_at(),
             Some("a Rayleigh function is a quadratic form in the velocities"),
         );
     }
@@ -962,14 +1008,20 @@ fn body_one_forms(
     let k = constraints.len();
     let mut wg = Vec::with_capacity(k * n);
     let mut wr = Vec::with_capacity(k * m_dim);
-    for &c in constraints {
+    for (i, &c) in constraints.iter().enumerate() {
+        let at = || vec![(cx.model.constraints[i].span, "this constraint".to_string())];
         let cb = cx.at_identity(c)?;
         let Some((coef, rest)) = cx.cas.linear_coefficients(cb, &vars)? else {
-            return fail("a constraint is not linear in the body velocities", None);
+            return fail_at(
+                "a constraint is not linear in the body velocities",
+                at(),
+                None,
+            );
         };
         if !cx.is_zero(rest)? {
-            return fail(
+            return fail_at(
                 "a constraint is not homogeneous in the body velocities",
+                at(),
                 None,
             );
         }
@@ -1491,21 +1543,34 @@ fn torque_accelerations(
     torque: &[(usize, ExprId)],
 ) -> Result<Vec<(usize, ExprId)>, ReduceError> {
     let model = cx.model;
+    // The torque drives' statements, where these errors point.
+    let torque_at: Vec<(crate::diag::Span, String)> = model
+        .drives
+        .iter()
+        .filter(|d| d.mode == DriveMode::Torque)
+        .filter_map(|d| d.span)
+        .map(|s| (s, "a torque drive".to_string()))
+        .collect();
     let Some(l) = red.reduced_lagrangian else {
-        return fail(
+        return fail_at(
             "a torque drive needs inertia: the model has no Lagrangian",
+            torque_at,
             Some("drive the shape by velocity"),
         );
     };
     if red.constraint_group_form.is_some() {
-        return fail(
+        let mut at = torque_at;
+        at.extend(model.constraints.iter().map(|c| (c.span, "a constraint".to_string())));
+        return fail_at(
             "torque drives of constrained models are not supported: their shape equations carry the constraint multipliers",
+            at,
             Some("drive the shape by velocity or acceleration"),
         );
     }
     if xi_map.iter().any(|&(_, e)| cx.implicits.uses(&cx.cas, e)) {
-        return fail(
+        return fail_at(
             "torque drives need the connection in closed form, and this model's is implicit (its closed form would be too large)",
+            torque_at,
             Some("drive the shape by velocity or acceleration"),
         );
     }
@@ -1516,11 +1581,18 @@ fn torque_accelerations(
         .map(|s| s.0)
         .collect();
     if let Some(d) = model.drives.iter().find(|d| d.mode == DriveMode::Velocity) {
-        return fail(
+        let mut at: Vec<_> = d
+            .span
+            .map(|s| (s, "driven by velocity".to_string()))
+            .into_iter()
+            .collect();
+        at.extend(torque_at);
+        return fail_at(
             format!(
                 "`{}` is driven by velocity while another shape coordinate is driven by torque; the torque equation needs its acceleration",
                 d.coordinate
             ),
+            at,
             Some("drive it by acceleration instead"),
         );
     }
@@ -1582,8 +1654,9 @@ fn torque_accelerations(
     let inv =
         match mm.inverse(&mut cx.cas) {
             Ok(i) => i,
-            Err(CasError::Singular) => return fail(
+            Err(CasError::Singular) => return fail_at(
                 "the shape's inertia is singular: a torque-driven coordinate carries no inertia",
+                torque_at,
                 None,
             ),
             Err(e) => return Err(e.into()),
@@ -1823,8 +1896,13 @@ fn body_motion(
             Vec::new(),
         ));
     }
-    fail(
+    let mut at = cx.rayleigh_at();
+    if at.is_empty() {
+        at.push((cx.model.places.name, "this model".into()));
+    }
+    fail_at(
         "the model's group motion is not determined: it has no Lagrangian and its viscosity tensor is singular",
+        at,
         Some("add a Lagrangian, or dissipation in every group direction"),
     )
 }

@@ -139,7 +139,7 @@ struct Checker<'f> {
     rayleigh: Vec<(&'f Expr, Span)>,
     damping: Vec<(&'f Expr, &'f Expr, Span)>,
     constraints: Vec<(&'f Expr, Option<&'f Expr>, Span)>,
-    drives: BTreeMap<String, (&'f Name, DriveMode, Span, Option<&'f Expr>, usize)>,
+    drives: BTreeMap<String, (&'f Name, DriveMode, Span, Option<&'f Expr>, usize, Span)>,
     outputs: Vec<(&'f Name, &'f Expr, Option<String>, usize)>,
     bodies: Vec<(&'f Name, &'f [(Name, Expr)])>,
 }
@@ -390,7 +390,7 @@ impl<'f> Checker<'f> {
                         }
                         self.drives.insert(
                             coord.text.clone(),
-                            (coord, *mode, *mode_span, law.as_ref(), level),
+                            (coord, *mode, *mode_span, law.as_ref(), level, stmt.span),
                         );
                     }
                     StmtKind::Output {
@@ -475,6 +475,22 @@ impl<'f> Checker<'f> {
             );
         }
         let group = group?;
+        let places = crate::model::Places {
+            name: self.model_name().span,
+            group: self.group.as_ref().map_or(self.model_name().span, |g| g.0.span),
+            lagrangian: self
+                .lagrangian
+                .iter()
+                .map(|l| l.1)
+                .chain(self.bodies.iter().map(|b| b.0.span))
+                .collect(),
+            rayleigh: self
+                .rayleigh
+                .iter()
+                .map(|r| r.1)
+                .chain(self.damping.iter().map(|d| d.2))
+                .collect(),
+        };
         let names: Vec<String> = self
             .files
             .iter()
@@ -500,6 +516,7 @@ impl<'f> Checker<'f> {
             outputs,
             vectors,
             bodies,
+            places,
         })
     }
 
@@ -1409,11 +1426,12 @@ impl<'f> Checker<'f> {
         }
         let mut out = Vec::new();
         for r in self.shape_coords.clone() {
-            let Some((_, mode, _, law, _)) = self.drives.get(&r).cloned() else {
+            let Some((_, mode, _, law, _, stmt)) = self.drives.get(&r).cloned() else {
                 out.push(Drive {
                     coordinate: r,
                     mode: DriveMode::Velocity,
                     law: None,
+                    span: None,
                 });
                 continue;
             };
@@ -1439,6 +1457,7 @@ impl<'f> Checker<'f> {
                 coordinate: r,
                 mode,
                 law,
+                span: Some(stmt),
             });
         }
         out

@@ -132,6 +132,8 @@ pub struct Drive {
     /// The default law (`r' = law`, `r'' = law` or `τ = law`), in time,
     /// state and parameters; `None`: supplied when simulating.
     pub law: Option<ExprId>,
+    /// The `drive` statement, if the model has one for this coordinate.
+    pub span: Option<Span>,
 }
 
 /// A named quantity computed along trajectories.
@@ -214,6 +216,23 @@ pub struct Model {
     pub vectors: Vec<NamedVector>,
     /// The rigid bodies.
     pub bodies: Vec<Body>,
+    /// Where its parts are written, for the errors of later stages.
+    pub places: Places,
+}
+
+/// Where a model's parts are written, in [`Model::sources`]: the positions
+/// that the reduction's errors point at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Places {
+    /// The model's name in its `model` statement.
+    pub name: Span,
+    /// The group's name in the `group` statement (the model's or the
+    /// ancestor's that declares it).
+    pub group: Span,
+    /// The `lagrangian` statements, then the `body` names: the Lagrangian.
+    pub lagrangian: Vec<Span>,
+    /// The `rayleigh`, then the `damping` statements: the Rayleigh function.
+    pub rayleigh: Vec<Span>,
 }
 
 impl Model {
