@@ -363,11 +363,10 @@ fn reduction_refuses_what_it_cannot_reduce_and_never_panics() {
                 let shown = m.diagnose(&e).expect("a positioned error").to_string();
                 assert!(shown.contains("-->"), "case {i}: {shown}");
                 let own = stmts.lines().next().unwrap();
-                let blamed: Vec<&str> = e
-                    .at
-                    .iter()
-                    .map(|(s, _)| &m.sources.get(s.file).text[s.start as usize..s.end as usize])
-                    .collect();
+                let blamed: Vec<&str> =
+                    e.at.iter()
+                        .map(|(s, _)| &m.sources.get(s.file).text[s.start as usize..s.end as usize])
+                        .collect();
                 let keyword = own.split_whitespace().next().unwrap();
                 assert!(
                     keyword == "model" || blamed.iter().any(|b| b.starts_with(keyword)),

@@ -641,6 +641,7 @@ fn run(cli: Cli) -> Result<String, Failure> {
                         atol,
                         ..Default::default()
                     },
+                    room: csv.as_deref().and_then(free_space),
                 },
                 csv.as_deref(),
             )
@@ -856,6 +857,25 @@ fn reproduce(chapters: &[u32], out: &Path) -> Result<String, Failure> {
         start.elapsed().as_secs_f64(),
         out.join("report.md").display()
     ))
+}
+
+/// The bytes free to an unprivileged writer on the disk that `file` (not
+/// yet created) goes to, where the system says.
+fn free_space(file: &Path) -> Option<u64> {
+    #[cfg(unix)]
+    {
+        let dir = match file.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let s = rustix::fs::statvfs(dir).ok()?;
+        Some(s.f_bavail.saturating_mul(s.f_frsize))
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = file;
+        None
+    }
 }
 
 /// A file created (or truncated) at the first write.

@@ -414,7 +414,7 @@ fn simulate_errors_name_the_setting() {
         (vec!["--param", "m=abc"], "`abc` is not a finite number"),
         (
             vec!["--init", "psi=1"],
-            "`psi` is not a coordinate of the model (its coordinates: x, y, theta, phi)",
+            "`psi` is not a coordinate of the model (its coordinates: x, y, theta, phi; its momenta: p_x, p_y, p_theta)",
         ),
         (
             vec!["--input", "theta'=1"],
@@ -424,7 +424,19 @@ fn simulate_errors_name_the_setting() {
         (vec!["--input", "phi'=1 + q"], "unknown name `q`"),
         (
             vec!["--input", "phi'=1", "--init", "phi'=2"],
-            "`phi` is driven in velocity",
+            "`phi` is driven in velocity, and its drive gives phi' = 1 at t = 0, not 2",
+        ),
+        (
+            vec!["--t-end", "1e300"],
+            "the time span, 1e300, is beyond the longest that routh integrates (1e12)",
+        ),
+        (
+            vec!["--samples", "1000000000"],
+            "1000000000 samples are more than routh writes (100000000",
+        ),
+        (
+            vec!["--init", "p_theta=1", "--init", "theta'=3"],
+            "the given momenta (p_theta) make theta' =",
         ),
         (vec!["--solver", "euler"], "unknown solver `euler`"),
         (
@@ -448,6 +460,56 @@ fn simulate_errors_name_the_setting() {
         err.contains("violate constraint 1 (x'*sin(theta) - y'*cos(theta) = 0)"),
         "{err}"
     );
+}
+
+/// Momenta may be given instead of velocities, and a velocity-driven
+/// coordinate's velocity when it is the drive's.
+#[test]
+fn simulate_starts_from_momenta_and_agreeing_drives() {
+    let board = format!(
+        "{}/../../models/classic/snakeboard.model",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let (code, out, err) = routh(&[
+        "simulate",
+        &board,
+        "--init",
+        "phi=0.3",
+        "--init",
+        "p_1=0.5",
+        "--samples",
+        "3",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("from the constraints"), "{err}");
+    let first: Vec<f64> = out
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    // t, x, y, theta, psi, phi, x', y', theta', psi', phi', p_1: the
+    // momentum as given, and velocities in the constrained fiber (no
+    // sideways slip: y' = 0 with theta = 0).
+    assert_eq!(first[11], 0.5);
+    assert_eq!(first[7], 0.0);
+    assert!(first[6] > 0.0 && first[8] > 0.0, "{first:?}");
+    let beanie = model("beanie");
+    let (code, _, err) = routh(&[
+        "simulate",
+        &beanie,
+        "--input",
+        "phi'=1 + t",
+        "--init",
+        "phi'=1",
+        "--samples",
+        "3",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = routh(&["simulate", &board, "--init", "p_7=1"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("its momenta: p_1"), "{err}");
 }
 
 /// Velocities not given follow from the constraints, and the run says so.
@@ -1244,8 +1306,5 @@ fn simulate_streams_its_trajectory() {
     let (code, out, err) = routh(&["simulate", &beanie, "--samples", "100000000000000000"]);
     assert_eq!(code, 2, "{out}");
     assert!(out.is_empty(), "{out}");
-    assert!(
-        err.contains("closer than the numbers can tell apart"),
-        "{err}"
-    );
+    assert!(err.contains("are more than routh writes"), "{err}");
 }

@@ -36,6 +36,10 @@ pub struct Request {
     pub samples: usize,
     /// Solver options.
     pub options: Options,
+    /// The bytes the trajectory may fill where it is written (the free
+    /// space of its disk); `None`: unbounded. A run whose output would
+    /// surely exceed it is refused before it starts.
+    pub room: Option<u64>,
 }
 
 impl Default for Request {
@@ -47,6 +51,7 @@ impl Default for Request {
             t_end: 10.0,
             samples: 201,
             options: Options::default(),
+            room: None,
         }
     }
 }
@@ -161,6 +166,26 @@ fn parse_value(flag: &str, setting: &str, v: &str) -> Result<f64, String> {
     }
 }
 
+/// The fewest bytes a sample's value takes in the CSV, on average, for
+/// the estimate of [`Request::room`]: full-precision numbers take 17 or
+/// more, zeros 2.
+const BYTES_PER_VALUE: u64 = 8;
+
+/// A byte count for people (`1.2 GB`).
+fn bytes(n: u64) -> String {
+    let units = ["bytes", "kB", "MB", "GB", "TB", "PB", "EB"];
+    let mut x = n as f64;
+    let mut u = 0;
+    while x >= 1000.0 && u + 1 < units.len() {
+        x /= 1000.0;
+        u += 1;
+    }
+    match u {
+        0 => format!("{n} bytes"),
+        _ => format!("{x:.1} {}", units[u]),
+    }
+}
+
 /// Loads the model at `path` with the request's inputs as its drives.
 pub fn load(path: &Path, inputs: &[String]) -> Result<Model, Error> {
     let base = model::load(path).map_err(|d| Error::Model(d.to_string()))?;
@@ -222,19 +247,39 @@ pub fn simulate(
 ) -> Result<Outcome, Error> {
     let model = load(path, &request.inputs)?;
     let sys = Interpreted::new(&model).map_err(|e| Error::Run(format!("error: {e}")))?;
-    let Settings { sys, q, v, given } = settings(&model, sys, request).map_err(Error::Setting)?;
+    let Settings {
+        sys,
+        q,
+        v,
+        given,
+        momenta,
+    } = settings(&model, sys, request).map_err(Error::Setting)?;
     let zero_inputs = routh_runtime::reduced::Reduced::info(&sys).inputs;
     let mut sim = Simulation::new(&sys)
         .options(request.options.clone())
         .t_end(request.t_end)
         .samples(request.samples)
         .on_step(progress);
+    if let Some(room) = request.room {
+        // Every value takes at least its separator and a digit, and most
+        // take a dozen or more: a low estimate of the output.
+        let columns = sim.columns().len() as u64;
+        let least = request.samples as u64 * columns * BYTES_PER_VALUE;
+        if least > room {
+            return Err(Error::Setting(format!(
+                "error: {} samples of {columns} columns would write at least {} where the trajectory goes, and only {} is free: ask for fewer samples",
+                request.samples,
+                bytes(least),
+                bytes(room)
+            )));
+        }
+    }
     let coords = model.coordinates();
     let mut solved = Vec::new();
     let mut written: std::io::Result<()> = Ok(());
     let mut line = String::new();
     let run = sim
-        .initial_state_completing(&q, &v, &given)
+        .initial_state_with_momenta(&q, &v, &given, &momenta)
         .and_then(|(x0, s)| {
             solved = s
                 .into_iter()
@@ -289,6 +334,7 @@ struct Settings {
     q: DVector<f64>,
     v: DVector<f64>,
     given: Vec<bool>,
+    momenta: Vec<(String, f64)>,
 }
 
 fn settings(model: &Model, mut sys: Interpreted, request: &Request) -> Result<Settings, String> {
@@ -303,6 +349,15 @@ fn settings(model: &Model, mut sys: Interpreted, request: &Request) -> Result<Se
     let mut q = DVector::zeros(n);
     let mut v = DVector::zeros(n);
     let mut given_velocity = vec![false; n];
+    let mut momenta = Vec::new();
+    let info = routh_runtime::reduced::Reduced::info(&sys);
+    // The state's momenta (`p_1`, `p_theta`): neither coordinates nor
+    // velocities.
+    let momentum_names: Vec<&String> = info
+        .state
+        .iter()
+        .filter(|s| !s.ends_with('\'') && !coords.contains(s))
+        .collect();
     for s in &request.init {
         let (lhs, value) = split_setting("--init", s)?;
         let x = parse_value("--init", s, value)?;
@@ -310,9 +365,23 @@ fn settings(model: &Model, mut sys: Interpreted, request: &Request) -> Result<Se
             Some(c) => (c, true),
             None => (lhs, false),
         };
+        if !is_velocity && momentum_names.iter().any(|m| *m == name) {
+            if momenta.iter().any(|(m, _): &(String, f64)| m == name) {
+                return Err(format!("error: --init gives `{name}` twice"));
+            }
+            momenta.push((name.to_string(), x));
+            continue;
+        }
         let i = coords.iter().position(|c| c == name).ok_or_else(|| {
+            let momenta = match momentum_names.is_empty() {
+                true => String::new(),
+                false => format!(
+                    "; its momenta: {}",
+                    momentum_names.iter().map(|m| m.as_str()).collect::<Vec<_>>().join(", ")
+                ),
+            };
             format!(
-                "error: --init `{s}`: `{name}` is not a coordinate of the model (its coordinates: {})",
+                "error: --init `{s}`: `{name}` is not a coordinate of the model (its coordinates: {}{momenta})",
                 coords.join(", ")
             )
         })?;
@@ -323,21 +392,12 @@ fn settings(model: &Model, mut sys: Interpreted, request: &Request) -> Result<Se
             q[i] = x;
         }
     }
-    let info = routh_runtime::reduced::Reduced::info(&sys);
-    // Velocity-driven shape coordinates move as their drive says.
-    for (i, c) in coords.iter().enumerate().skip(info.group_dim) {
-        let driven = !info.state.contains(&format!("{c}'"));
-        if driven && given_velocity[i] {
-            return Err(format!(
-                "error: --init `{c}'=…`: `{c}` is driven in velocity, so its velocity is the drive's (set it with --input \"{c}'=EXPR\")"
-            ));
-        }
-    }
     Ok(Settings {
         sys,
         q,
         v,
         given: given_velocity,
+        momenta,
     })
 }
 
@@ -366,6 +426,32 @@ mod tests {
         let e = parse_input("phi=1", &shape).unwrap_err();
         assert!(e.contains("phi'=EXPR"), "{e}");
         assert!(parse_input("phi'=", &shape).is_err());
+    }
+
+    #[test]
+    fn a_run_whose_output_cannot_fit_is_refused_before_it_starts() {
+        let beanie = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/beanie.model");
+        let request = Request {
+            samples: 1000,
+            room: Some(50_000),
+            ..Request::default()
+        };
+        let mut out = Vec::new();
+        let e = simulate(&beanie, &request, |_| {}, &mut out).err().unwrap();
+        let Error::Setting(e) = e else { panic!("{e}") };
+        assert!(
+            e.contains("1000 samples of 16 columns would write at least 128.0 kB")
+                && e.contains("only 50.0 kB is free"),
+            "{e}"
+        );
+        assert!(out.is_empty());
+        // With room, it runs.
+        let fits = Request {
+            room: Some(1 << 30),
+            ..request
+        };
+        simulate(&beanie, &fits, |_| {}, &mut out).unwrap();
+        assert_eq!(String::from_utf8(out).unwrap().lines().count(), 1001);
     }
 
     #[test]

@@ -525,8 +525,7 @@ pub fn reduce_unpresented_with(model: &Model, form: Form) -> Result<Reduction, R
 /// statement is to blame for a derivation that outgrew its budget, say.
 fn positioned(model: &Model, mut e: ReduceError) -> ReduceError {
     if e.at.is_empty() {
-        e.at
-            .push((model.places.name, "in the reduction of this model".into()));
+        e.at.push((model.places.name, "in the reduction of this model".into()));
     }
     e
 }
@@ -684,7 +683,10 @@ impl<'m> Ctx<'m> {
             self.invariance(rf, "the Rayleigh function", self.rayleigh_at())?;
         }
         for (i, &c) in constraints.iter().enumerate() {
-            let at = vec![(self.model.constraints[i].span, "this constraint".to_string())];
+            let at = vec![(
+                self.model.constraints[i].span,
+                "this constraint".to_string(),
+            )];
             self.invariance(c, &format!("constraint {}", i + 1), at)?;
         }
         Ok(())
@@ -1560,7 +1562,12 @@ fn torque_accelerations(
     };
     if red.constraint_group_form.is_some() {
         let mut at = torque_at;
-        at.extend(model.constraints.iter().map(|c| (c.span, "a constraint".to_string())));
+        at.extend(
+            model
+                .constraints
+                .iter()
+                .map(|c| (c.span, "a constraint".to_string())),
+        );
         return fail_at(
             "torque drives of constrained models are not supported: their shape equations carry the constraint multipliers",
             at,

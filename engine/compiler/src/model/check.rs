@@ -477,7 +477,10 @@ impl<'f> Checker<'f> {
         let group = group?;
         let places = crate::model::Places {
             name: self.model_name().span,
-            group: self.group.as_ref().map_or(self.model_name().span, |g| g.0.span),
+            group: self
+                .group
+                .as_ref()
+                .map_or(self.model_name().span, |g| g.0.span),
             lagrangian: self
                 .lagrangian
                 .iter()

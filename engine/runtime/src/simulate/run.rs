@@ -65,6 +65,15 @@ impl core::fmt::Display for SimError {
 
 impl core::error::Error for SimError {}
 
+/// The most samples a run produces: a billion would be tens of gigabytes
+/// of output however it is stored.
+pub const MAX_SAMPLES: usize = 100_000_000;
+
+/// The longest time span a run integrates. The solvers take at most
+/// [`Options::max_steps`](super::Options) steps, and a span this long is
+/// beyond any step size that resolves a trajectory.
+pub const MAX_SPAN: f64 = 1e12;
+
 /// Velocities solved for from the constraints: coordinate index and value
 /// (see [`Simulation::initial_state_completing`]).
 pub type Solved = Vec<(usize, f64)>;
@@ -296,7 +305,20 @@ impl<'m, M: Reduced> Simulation<'m, M> {
         if given.len() != nq || v.len() != nq || q.len() != nq {
             return self.initial_state(q, v).map(|x| (x, Vec::new()));
         }
+        let given_v = v;
         let mut v = self.driven_velocities(q, v)?;
+        // A given velocity of a velocity-driven coordinate must be the
+        // drive's.
+        for i in velocity_driven(&self.info) {
+            let (want, got) = (v[i], given_v[i]);
+            if given[i] && (want - got).abs() > 1e-9 * want.abs().max(got.abs()).max(1.0) {
+                return Err(SimError::BadInput(format!(
+                    "`{c}` is driven in velocity, and its drive gives {c}' = {want} at t = {}, not {got}: leave {c}' unset, or change the drive",
+                    self.t0,
+                    c = self.info.coordinates[i]
+                )));
+            }
+        }
         let k = self.info.constraints;
         if k == 0 || momenta(&self.info).is_empty() || v.as_slice().iter().any(|x| !x.is_finite()) {
             return self.initial_state(q, &v).map(|x| (x, Vec::new()));
@@ -353,6 +375,86 @@ impl<'m, M: Reduced> Simulation<'m, M> {
             solved.push((j, v[j]));
         }
         self.initial_state(q, &v).map(|x| (x, solved))
+    }
+
+    /// [`Simulation::initial_state_completing`] with momenta given by name
+    /// (`p_1`, `p_theta`: the state's momentum entries, as
+    /// [`Info::state`] names them). They replace the momenta of the
+    /// velocities; the group velocities not given then follow from them
+    /// (and are returned as solved), and given ones must agree with them.
+    pub fn initial_state_with_momenta(
+        &mut self,
+        q: &M::Coords,
+        v: &M::Coords,
+        given: &[bool],
+        momenta_given: &[(String, f64)],
+    ) -> Result<(M::State, Solved), SimError> {
+        if momenta_given.is_empty() {
+            return self.initial_state_completing(q, v, given);
+        }
+        let nq = self.info.coordinates.len();
+        if given.len() != nq || v.len() != nq {
+            return Err(SimError::BadInput(format!(
+                "{nq} velocities and {nq} flags of which are given expected ({})",
+                self.info.coordinates.join(", ")
+            )));
+        }
+        let mom = momenta(&self.info);
+        let mut set = Vec::with_capacity(momenta_given.len());
+        for (name, value) in momenta_given {
+            let Some(&i) = mom.iter().find(|&&i| self.info.state[i] == *name) else {
+                let names: Vec<&str> = mom.iter().map(|&i| self.info.state[i].as_str()).collect();
+                return Err(SimError::BadInput(match names.is_empty() {
+                    true => format!(
+                        "`{}` has no momenta (its group velocities follow from its shape's), so `{name}` cannot be set",
+                        self.info.name
+                    ),
+                    false => format!(
+                        "`{name}` is not a momentum of `{}` (its momenta: {})",
+                        self.info.name,
+                        names.join(", ")
+                    ),
+                }));
+            };
+            if !value.is_finite() {
+                return Err(SimError::BadInput(format!("initial {name} is {value}")));
+            }
+            set.push((i, *value));
+        }
+        // The state from the shape's velocities alone, then the momenta.
+        let g = self.info.group_dim;
+        let mut shape_only = v.clone();
+        let mut shape_given = given.to_vec();
+        for j in 0..g {
+            shape_only[j] = 0.0;
+            shape_given[j] = false;
+        }
+        let (mut x, _) = self.initial_state_completing(q, &shape_only, &shape_given)?;
+        for &(i, value) in &set {
+            x[i] = value;
+        }
+        let u = self.inputs(self.t0, &x)?;
+        let w = self.model.velocities(self.t0, &x, &u);
+        let scale = w.as_slice()[..g].iter().fold(1.0f64, |m, z| m.max(z.abs()));
+        let mut solved = Vec::new();
+        for j in 0..g {
+            if !given[j] {
+                solved.push((j, w[j]));
+            } else if (w[j] - v[j]).abs() > 1e-9 * scale {
+                let names: Vec<&str> = set
+                    .iter()
+                    .map(|&(i, _)| self.info.state[i].as_str())
+                    .collect();
+                return Err(SimError::BadInput(format!(
+                    "the given momenta ({}) make {c}' = {}, not {}: give either the momenta or the group velocities they set",
+                    names.join(", "),
+                    w[j],
+                    v[j],
+                    c = self.info.coordinates[j]
+                )));
+            }
+        }
+        Ok((x, solved))
     }
 
     /// Simulates from coordinates and velocities ([`Simulation::initial_state`]).
@@ -414,6 +516,19 @@ impl<'m, M: Reduced> Simulation<'m, M> {
             return Err(SimError::BadInput(format!(
                 "the end time ({}) must be finite and after the start time ({})",
                 self.t_end, self.t0
+            )));
+        }
+        if self.t_end - self.t0 > MAX_SPAN {
+            return Err(SimError::BadInput(format!(
+                "the time span, {:e}, is beyond the longest that routh integrates ({MAX_SPAN:e}): no step size resolves a trajectory over it in a solver's {} steps",
+                self.t_end - self.t0,
+                self.options.max_steps
+            )));
+        }
+        if self.samples > MAX_SAMPLES {
+            return Err(SimError::BadInput(format!(
+                "{} samples are more than routh writes ({MAX_SAMPLES}, already gigabytes of output): ask for fewer",
+                self.samples
             )));
         }
         let list = self.times.take();
