@@ -1,5 +1,6 @@
 //! Classic systems beyond the thesis (`models/classic/`): Ostrowski's
-//! snakeboard, the Chaplygin sleigh, Elroy's beanie, and three-link chains as `routh new
+//! snakeboard, the Chaplygin sleigh, the differential-drive robot, Elroy's
+//! beanie, and three-link chains as `routh new
 //! chain` writes them (the kinematic snake, Purcell's swimmer, the floating
 //! snake). They agree with their unreduced equations and with the
 //! literature's closed forms, their constrained fiber bases are regular
@@ -14,8 +15,9 @@ use routh::{Interpreted, Reduced};
 
 use crate::models::models_dir;
 
-const CLASSIC: [&str; 6] = [
+pub const CLASSIC: [&str; 7] = [
     "chaplygin_sleigh",
+    "differential_drive",
     "elroys_beanie",
     "floating_snake",
     "kinematic_snake",
@@ -197,4 +199,42 @@ fn the_chaplygin_sleigh_is_the_closed_form() {
             "w' = {wdot}"
         );
     }
+}
+
+/// The wheel rates determine the differential-drive robot's body velocity:
+/// `v = ρ(φ̇_l + φ̇_r)/2`, `ω = ρ(φ̇_r − φ̇_l)/(2b)`, no sideways motion
+/// (Siegwart et al., §3.2; Lynch and Park, §13.3), at any parameters.
+#[test]
+fn the_differential_drive_is_the_closed_form() {
+    let mut sys = interpreted("differential_drive");
+    for (k, &(rho, b)) in [(0.1, 0.25), (0.35, 0.6)].iter().enumerate() {
+        sys.set_parameter("rho", rho).unwrap();
+        sys.set_parameter("b", b).unwrap();
+        // State x, y, theta, phi_l, phi_r; inputs the wheel rates.
+        let x = DVector::from_vec(vec![0.4, -1.0, 0.7 + k as f64, 2.0, -1.0]);
+        for &(wl, wr) in &[(1.0, 1.0), (-0.5, 2.0), (3.0, 0.0)] {
+            let u = DVector::from_vec(vec![wl, wr]);
+            let xi = sys.body_velocity(0.0, &x, &u);
+            let (v, w) = (rho * (wl + wr) / 2.0, rho * (wr - wl) / (2.0 * b));
+            assert!(
+                (xi[0] - v).abs() < 1e-14 && xi[1].abs() < 1e-14 && (xi[2] - w).abs() < 1e-14,
+                "xi = {xi} for wheel rates ({wl}, {wr})"
+            );
+            let dx = sys.rhs(0.0, &x, &u);
+            let th = x[2];
+            assert!((dx[0] - v * th.cos()).abs() < 1e-14 && (dx[1] - v * th.sin()).abs() < 1e-14);
+        }
+    }
+    // Equal and opposite wheel rates turn it on the spot: a full turn
+    // takes 2π b / (ρ ω_wheel).
+    let (rho, b) = (0.35, 0.6);
+    let run = Simulation::new(&sys)
+        .input(|_| DVector::from_vec(vec![-1.0, 1.0]))
+        .t_end(2.0 * std::f64::consts::PI * b / rho)
+        .run_from(&DVector::zeros(5), &DVector::zeros(5))
+        .unwrap();
+    let theta = *run.column("theta").unwrap().last().unwrap();
+    let x = run.column("x").unwrap();
+    assert!((theta - 2.0 * std::f64::consts::PI).abs() < 1e-9, "theta = {theta}");
+    assert!(x.iter().all(|x| x.abs() < 1e-12));
 }

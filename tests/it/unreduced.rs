@@ -81,7 +81,12 @@ struct Deviation {
     travel: f64,
 }
 
-fn compare(model: &Model) -> Deviation {
+/// The coordinates most comparisons start from (their first entries).
+const Q0: [f64; 5] = [0.3, -0.2, 0.4, 0.5, -0.3];
+
+/// Integrates `model` reduced and unreduced from the coordinates `q`
+/// (their first entries) and measures how far apart they end.
+fn compare_from(model: &Model, q: &[f64]) -> Deviation {
     let name = &model.name;
     let reduced = Interpreted::new(model).unwrap_or_else(|e| panic!("{name}: {e}"));
     let mut unreduced = Unreduced::new(model).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -123,7 +128,7 @@ fn compare(model: &Model) -> Deviation {
     // Initial coordinates, and velocities made admissible: the velocity
     // drives' inputs at t = 0, the constraints met by the group velocities.
     let n = info.coordinates.len();
-    let q0: Vec<f64> = [0.3, -0.2, 0.4, 0.5, -0.3][..n].to_vec();
+    let q0: Vec<f64> = q[..n].to_vec();
     let v0: Vec<f64> = [0.5, -0.2, 0.3, 0.2, 0.1][..n].to_vec();
     let xu0 = unreduced.admissible_state(0.0, &q0, &v0).unwrap();
     let v = unreduced.velocities(0.0, &xu0).unwrap();
@@ -195,7 +200,11 @@ fn compare(model: &Model) -> Deviation {
 }
 
 fn check(model: &Model) {
-    let dev = compare(model);
+    check_from(model, &Q0);
+}
+
+fn check_from(model: &Model, q: &[f64]) {
+    let dev = compare_from(model, q);
     eprintln!("{:34} {dev:?}", model.name);
     assert!(
         dev.coordinates <= BOUND,
@@ -228,6 +237,27 @@ fn reduced_and_unreduced_trajectories_agree_for_every_bundled_model() {
         let path = models_dir().join(format!("{name}.model"));
         let m = model::load(&path).unwrap_or_else(|d| panic!("{name}: {d}"));
         check(&m);
+    }
+}
+
+/// The classic systems too. The snakeboard starts steered at φ = 0.3 and
+/// the forcing, `φ' = 0.8 cos(1.7 t + 0.5)`, steers it through straight
+/// ahead (φ = 0, where a row-reduced fiber basis has its pole) to
+/// φ ≈ −0.40 at t ≈ 2.5 and back.
+#[test]
+fn reduced_and_unreduced_trajectories_agree_for_the_classic_models() {
+    for name in crate::classic::CLASSIC {
+        let path = models_dir().join("classic").join(format!("{name}.model"));
+        let m = model::load(&path).unwrap_or_else(|d| panic!("{name}: {d}"));
+        match name {
+            "snakeboard" => {
+                let (w, phase) = (1.7f64, 0.5f64);
+                let phi = |t: f64| 0.3 + 0.8 / w * ((w * t + phase).sin() - phase.sin());
+                assert!(phi(2.5) < -0.3 && phi(HORIZON) > 0.0, "the forcing crosses 0");
+                check_from(&m, &[0.3, -0.2, 0.4, 0.5, 0.3]);
+            }
+            _ => check(&m),
+        }
     }
 }
 
