@@ -235,6 +235,56 @@ fn the_differential_drive_is_the_closed_form() {
         .unwrap();
     let theta = *run.column("theta").unwrap().last().unwrap();
     let x = run.column("x").unwrap();
-    assert!((theta - 2.0 * std::f64::consts::PI).abs() < 1e-9, "theta = {theta}");
+    assert!(
+        (theta - 2.0 * std::f64::consts::PI).abs() < 1e-9,
+        "theta = {theta}"
+    );
     assert!(x.iter().all(|x| x.abs() < 1e-12));
+}
+
+/// The singular sets `routh derive` reports: the snakeboard's constraints
+/// lose rank only with both trucks across the board (`cos φ = 0`), its
+/// basis nowhere; the kinematic snake's wheels determine the motion except
+/// where their axles meet in a point (with unit links, `a_1 = a_2` among
+/// others); the differential drive is regular everywhere. All exact.
+#[test]
+fn singular_sets_are_exact_where_they_can_be() {
+    let (_, mut r) = derive("snakeboard");
+    let s = r.singularities.clone().expect("a singular set");
+    assert!(s.constraints.exact && s.constraints.points.is_empty());
+    let f = s.constraints.factor.expect("cos(phi)");
+    let want = routh::syntax::parse_expr(&mut r.cas, "cos(phi)").unwrap();
+    assert!(r.cas.equal(f, want).unwrap(), "{}", r.cas.to_text(f));
+    let basis = s.basis.expect("a fiber");
+    assert!(basis.is_empty() && basis.exact);
+
+    let (m, r) = derive("kinematic_snake");
+    let s = r.singularities.clone().expect("a singular set");
+    assert!(s.basis.is_none() && s.constraints.exact);
+    let f = s.constraints.factor.expect("a factor");
+    let at = |a1: f64, a2: f64| {
+        let env = |x: &routh::cas::Symbol| match &*x.name {
+            "a_1" => Some(a1),
+            "a_2" => Some(a2),
+            n => m.params.iter().find(|p| *p.name == *n).map(|p| p.default),
+        };
+        r.cas.eval(f, &env).unwrap()
+    };
+    for a in [-1.0, 0.2, 0.9] {
+        assert!(at(a, a).abs() < 1e-12, "a_1 = a_2 = {a}");
+    }
+    assert!(at(0.5, -0.5).abs() > 0.1);
+
+    for name in ["differential_drive", "chaplygin_sleigh"] {
+        let (_, r) = derive(name);
+        let s = r.singularities.clone().expect("a singular set");
+        assert!(s.constraints.is_empty() && s.constraints.exact, "{name}");
+    }
+    // What the report says.
+    let (m, r) = derive("snakeboard");
+    let text = report::text(&m, &r);
+    assert!(
+        text.contains("constraints: where cos(phi) = 0 (exact)"),
+        "{text}"
+    );
 }

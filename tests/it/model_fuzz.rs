@@ -523,8 +523,14 @@ proptest! {
                     }
                     Err(e) => {
                         prop_assert!(!e.message.is_empty());
-                        // Every refusal points into the model's sources.
-                        prop_assert!(!e.at.is_empty(), "`{}` has no position\n{src}", e.message);
+                        // Every refusal points into the model's sources,
+                        // but a derivation that outgrew its budget (no
+                        // statement is to blame for that).
+                        prop_assert!(
+                            !e.at.is_empty() || e.message.starts_with("the derivation failed"),
+                            "`{}` has no position\n{src}",
+                            e.message
+                        );
                         for (span, what) in &e.at {
                             let text = &m.sources.get(span.file).text;
                             prop_assert!(span.end as usize <= text.len() && !what.is_empty());

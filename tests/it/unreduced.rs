@@ -253,7 +253,10 @@ fn reduced_and_unreduced_trajectories_agree_for_the_classic_models() {
             "snakeboard" => {
                 let (w, phase) = (1.7f64, 0.5f64);
                 let phi = |t: f64| 0.3 + 0.8 / w * ((w * t + phase).sin() - phase.sin());
-                assert!(phi(2.5) < -0.3 && phi(HORIZON) > 0.0, "the forcing crosses 0");
+                assert!(
+                    phi(2.5) < -0.3 && phi(HORIZON) > 0.0,
+                    "the forcing crosses 0"
+                );
                 check_from(&m, &[0.3, -0.2, 0.4, 0.5, 0.3]);
             }
             _ => check(&m),

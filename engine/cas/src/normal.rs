@@ -597,6 +597,43 @@ impl Cas {
             .collect()
     }
 
+    /// The common factor of the numerators of `es` in lowest terms (their
+    /// gcd, through the half-angle tangents), as a polynomial in the sines
+    /// and cosines of its angles with rational content 1 and a positive
+    /// leading coefficient: wherever it vanishes, all of `es` do. `None`
+    /// when their gcd is a constant, or all of them are zero.
+    pub fn common_factor(&mut self, es: &[ExprId]) -> Result<Option<ExprId>, CasError> {
+        let mut g = Poly::zero();
+        for &e in es {
+            let rf = self.normal_form(e)?;
+            if rf.is_zero() {
+                continue;
+            }
+            g = match g.is_zero() {
+                true => rf.num.clone(),
+                false => gcd(&g, &rf.num, &self.budget)?,
+            };
+        }
+        if g.is_zero() || g.as_constant().is_some() {
+            return Ok(None);
+        }
+        let bud = &self.budget;
+        // Back to the sines and cosines: g/(1 + t²)^⌈deg_t g / 2⌉.
+        let mut den = Poly::one();
+        for t in g.vars() {
+            if matches!(self.gens[t as usize].kind, GenKind::HalfTan { .. }) {
+                let one_t2 = Poly::one().add(&Poly::var(t).pow(2, bud)?);
+                den = den.mul(&one_t2.pow(g.degree(t).div_ceil(2), bud)?, bud)?;
+            }
+        }
+        let mut c = crate::num::content(g.terms().iter().map(|(_, q)| q));
+        if g.lead().is_some_and(|(_, q)| q.is_negative()) {
+            c = -c;
+        }
+        let rf = self.cancel(g.scale(&c.recip()), den)?;
+        self.rf_to_expr(&rf).map(Some)
+    }
+
     /// `1 / a` in normal form.
     pub fn rf_inv(&self, a: &RatFunc) -> Result<RatFunc, CasError> {
         if a.is_zero() {

@@ -198,13 +198,15 @@ fn derive_refuses_a_model_that_is_not_invariant() {
     .unwrap();
     let (code, out, err) = routh(&["derive", path.to_str().unwrap()]);
     std::fs::remove_dir_all(&dir).ok();
-    // The model checks; its reduction fails: a run-time failure.
-    assert_eq!(code, 1);
+    // The model checks; its reduction refuses it, pointing at the
+    // Lagrangian: bad input.
+    assert_eq!(code, 2);
     assert!(out.is_empty());
     assert!(
         err.contains("not SE2-invariant: the term `-g*m*y`"),
         "{err}"
     );
+    assert!(err.contains("heavy.model:5:1"), "{err}");
 }
 
 #[test]

@@ -5,6 +5,7 @@ pub mod group;
 pub mod implicit;
 pub mod reduce;
 pub mod report;
+pub mod singular;
 pub mod verify;
 
 pub use reduce::{

@@ -205,6 +205,9 @@ pub struct Reduction {
     pub nonholonomic_connection: Option<Matrix>,
     /// `Ĩ⁻¹`.
     pub momentum_inverse: Option<Matrix>,
+    /// Where the constraints or the fiber basis lose rank (reports only:
+    /// [`reduce`] finds it, [`reduce_unpresented`] does not).
+    pub singularities: Option<super::singular::Singularities>,
     /// `DA` of each connection present (with two shape coordinates or
     /// more).
     pub curvature: BTreeMap<Connection, Curvature>,
@@ -505,7 +508,13 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
 /// [`reduce`] with connections in the given form.
 pub fn reduce_with(model: &Model, form: Form) -> Result<Reduction, ReduceError> {
     let mut red = reduce_unpresented_with(model, form)?;
-    red.present().map_err(|e| positioned(model, e))?;
+    if let Some(wg) = red.constraint_group_form.clone() {
+        // A search that outgrows its budget leaves the set unreported.
+        let f = red.constraint_basis.clone();
+        red.singularities =
+            super::singular::singularities(&mut red.cas, model, &wg, f.as_ref()).ok();
+    }
+    red.present()?;
     Ok(red)
 }
 
@@ -518,19 +527,6 @@ pub fn reduce_unpresented(model: &Model) -> Result<Reduction, ReduceError> {
 
 /// [`reduce_unpresented`] with connections in the given form.
 pub fn reduce_unpresented_with(model: &Model, form: Form) -> Result<Reduction, ReduceError> {
-    reduce_in(model, form).map_err(|e| positioned(model, e))
-}
-
-/// `e`, pointing at the model as a whole if it names no statement: no one
-/// statement is to blame for a derivation that outgrew its budget, say.
-fn positioned(model: &Model, mut e: ReduceError) -> ReduceError {
-    if e.at.is_empty() {
-        e.at.push((model.places.name, "in the reduction of this model".into()));
-    }
-    e
-}
-
-fn reduce_in(model: &Model, form: Form) -> Result<Reduction, ReduceError> {
     let mut cx = Ctx::new(model)?;
     cx.form = form;
     let constraints: Vec<ExprId> = model.constraints.iter().map(|c| c.expr).collect();
@@ -739,6 +735,7 @@ impl Reduction {
             constraint_basis: None,
             nonholonomic_connection: None,
             momentum_inverse: None,
+            singularities: None,
             curvature: BTreeMap::new(),
             xi_body: Vec::new(),
             momentum_rhs: Vec::new(),

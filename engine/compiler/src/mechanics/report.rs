@@ -241,6 +241,93 @@ fn complex_text(re: f64, im: f64) -> String {
     }
 }
 
+/// The singular set of a constrained model, as [`text`] shows it.
+fn singular_text(s: &mut String, model: &Model, red: &Reduction) {
+    let Some(sing) = &red.singularities else {
+        return;
+    };
+    let kinematic = sing.basis.is_none();
+    let _ = writeln!(
+        s,
+        "\nsingular set\n  ({})",
+        if kinematic {
+            "where ω_g is singular: the kinematic connection's poles"
+        } else {
+            "where the constraints lose rank, or the fiber basis does"
+        }
+    );
+    let shown = |l: &super::singular::Locus| -> String {
+        let mut parts = Vec::new();
+        if let Some(f) = l.factor {
+            parts.push(format!("where {} = 0", red.text(f)));
+        }
+        for p in l.points.iter().take(4) {
+            let at: Vec<String> = model
+                .shape_coords
+                .iter()
+                .zip(p)
+                .map(|(c, x)| format!("{c} = {}", angle_text(*x)))
+                .collect();
+            parts.push(format!("at {}", at.join(", ")));
+        }
+        if l.points.len() > 4 {
+            parts.push(format!("and {} more sampled shapes", l.points.len() - 4));
+        }
+        let how = match (l.exact, sing.samples) {
+            (true, _) => "exact".to_string(),
+            (false, n) => format!("on a sample of {n} shapes in [-pi, pi)"),
+        };
+        match parts.is_empty() {
+            true => format!("nowhere ({how})"),
+            false => format!("{} ({how})", parts.join("; ")),
+        }
+    };
+    let what = if kinematic {
+        "ω_g singular"
+    } else {
+        "constraints"
+    };
+    let _ = writeln!(s, "  {what}: {}", shown(&sing.constraints));
+    if let Some(b) = &sing.basis {
+        let _ = writeln!(s, "  basis f_α: {}", shown(b));
+    }
+}
+
+/// An angle as a multiple of π where it is one of the sample grid's.
+fn angle_text(x: f64) -> String {
+    let q = x / std::f64::consts::PI;
+    for den in [1.0f64, 2.0, 4.0, 8.0] {
+        let num = q * den;
+        if (num - num.round()).abs() < 1e-12 {
+            let n = num.round() as i64;
+            return match (n, den as i64) {
+                (0, _) => "0".to_string(),
+                (n, 1) => format!(
+                    "{}pi",
+                    if n == 1 {
+                        String::new()
+                    } else if n == -1 {
+                        "-".into()
+                    } else {
+                        format!("{n}*")
+                    }
+                ),
+                (n, d) => format!(
+                    "{}pi/{d}",
+                    if n == 1 {
+                        String::new()
+                    } else if n == -1 {
+                        "-".into()
+                    } else {
+                        format!("{n}*")
+                    }
+                ),
+            };
+        }
+    }
+    format!("{x:.6}")
+}
+
 /// The readable text report.
 pub fn text(model: &Model, red: &Reduction) -> String {
     let mut s = model.heading("");
@@ -291,6 +378,14 @@ pub fn text(model: &Model, red: &Reduction) -> String {
                 }
                 s.push_str(&matrix_text(red, m, "  "))
             }
+        }
+        // After the last object of the constrained fiber.
+        let last = match red.momentum_inverse {
+            Some(_) => "momentum_inverse",
+            None => "nonholonomic_connection",
+        };
+        if o.key == last {
+            singular_text(&mut s, model, red);
         }
     }
     if !red.implicits.is_empty() {

@@ -139,10 +139,14 @@ struct Checker<'f> {
     rayleigh: Vec<(&'f Expr, Span)>,
     damping: Vec<(&'f Expr, &'f Expr, Span)>,
     constraints: Vec<(&'f Expr, Option<&'f Expr>, Span)>,
-    drives: BTreeMap<String, (&'f Name, DriveMode, Span, Option<&'f Expr>, usize, Span)>,
+    drives: BTreeMap<String, DriveStmt<'f>>,
     outputs: Vec<(&'f Name, &'f Expr, Option<String>, usize)>,
     bodies: Vec<(&'f Name, &'f [(Name, Expr)])>,
 }
+
+/// A `drive` statement: the coordinate, the mode and its span, the law, the
+/// level of the file it is in, and the statement's span.
+type DriveStmt<'f> = (&'f Name, DriveMode, Span, Option<&'f Expr>, usize, Span);
 
 impl<'f> Checker<'f> {
     fn new(files: &'f [ModelFile]) -> Checker<'f> {
