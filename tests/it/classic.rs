@@ -288,3 +288,106 @@ fn singular_sets_are_exact_where_they_can_be() {
         "{text}"
     );
 }
+
+/// A model may declare its own fiber basis (`fiber` statements), such as
+/// the row-reduced `(r cot φ, 0, 1)`: it is checked against the
+/// constraints, the reduction uses it (the connection is the same, the
+/// momentum is that basis's), `routh derive` reports its poles, and a run
+/// that reaches them is refused with the statement's position.
+#[test]
+fn a_declared_fiber_basis_is_checked_used_and_guarded() {
+    let dir = std::env::temp_dir().join(format!("routh-fiber-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(path("snakeboard"), dir.join("snakeboard.model")).unwrap();
+    let write = |name: &str, fibers: &str| {
+        let p = dir.join(format!("{name}.model"));
+        std::fs::write(&p, format!("model {name} extends snakeboard\n{fibers}\n")).unwrap();
+        p
+    };
+    let thesis = write("thesis_board", "fiber (r*cos(phi)/sin(phi), 0, 1)");
+    let m = load(&thesis).unwrap();
+    let mut r = reduce(&m).unwrap();
+    let v = verify(&m, &mut r, 40, 3).unwrap();
+    assert!(v.max_relative_error < 1e-9, "{v:?}");
+    let (_, own) = derive("snakeboard");
+    let (a, b) = (
+        r.nonholonomic_connection.clone().unwrap(),
+        own.nonholonomic_connection.clone().unwrap(),
+    );
+    for (x, y) in a.entries().iter().zip(b.entries()) {
+        let (tx, ty) = (r.cas.to_text(*x), own.cas.to_text(*y));
+        let y2 = routh::syntax::parse_expr(&mut r.cas, &ty).unwrap();
+        assert!(r.cas.equal(*x, y2).unwrap(), "{tx} vs {ty}");
+    }
+    let text = report::text(&m, &r);
+    assert!(
+        text.contains("basis f_α: poles where sin(phi) = 0 (exact)"),
+        "{text}"
+    );
+
+    // Refused: a vector outside the kernel, too many, a wrong length.
+    for (name, fibers, says) in [
+        (
+            "off",
+            "fiber (r*cos(phi), 1, sin(phi))",
+            "not in the kernel of constraint 1",
+        ),
+        (
+            "two",
+            "fiber (r*cos(phi), 0, sin(phi))\nfiber (1, 0, 0)",
+            "fiber of dimension 1",
+        ),
+        ("short", "fiber (r*cos(phi), 0)", "3 expected, 2 given"),
+        (
+            "moving",
+            "fiber (r*cos(phi + theta), 0, sin(phi))",
+            "not on the group coordinate `theta`",
+        ),
+    ] {
+        let p = write(name, fibers);
+        let e = match load(&p) {
+            Err(d) => d.to_string(),
+            Ok(m) => {
+                let e = reduce(&m).err().unwrap_or_else(|| panic!("{name} reduces"));
+                m.diagnose(&e).expect("positioned").to_string()
+            }
+        };
+        assert!(e.contains(says), "{name}: {e}");
+        assert!(e.contains(&format!("{name}.model:2:")), "{name}: {e}");
+    }
+
+    // Steering through φ = 0 reaches the declared basis's pole.
+    let request = routh::simulate::command::Request {
+        init: vec!["phi=0.3".into(), "x'=1".into()],
+        inputs: vec!["phi'=-0.5".into()],
+        t_end: 2.0,
+        samples: 5,
+        ..Default::default()
+    };
+    let mut out = Vec::new();
+    let e = routh::simulate::command::simulate(&thesis, &request, |_| {}, &mut out)
+        .err()
+        .expect("refused at the pole");
+    let e = e.to_string();
+    assert!(
+        e.contains("reaches the singular set of the declared fiber basis")
+            && e.contains("thesis_board.model:2:1")
+            && e.contains("where sin(phi) = 0"),
+        "{e}"
+    );
+    let t: f64 = e
+        .split("at t = ")
+        .nth(1)
+        .unwrap()
+        .split(':')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((t - 0.6).abs() < 1e-3, "stopped at {t}");
+    // Routh's own basis integrates through.
+    let own =
+        routh::simulate::command::simulate(&path("snakeboard"), &request, |_| {}, &mut Vec::new());
+    assert!(own.is_ok());
+    std::fs::remove_dir_all(&dir).ok();
+}

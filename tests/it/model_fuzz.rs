@@ -379,6 +379,7 @@ fn statement_src() -> impl Strategy<Value = String> {
             Some(v) => format!("param {n} = {v}"),
             None => format!("param {n}"),
         }),
+        prop::collection::vec(e(), 1..4).prop_map(|cs| format!("fiber ({})", cs.join(", "))),
         new().prop_map(|n| format!("shape {n}")),
         (
             prop::sample::select(&["SE2", "SO2", "R1", "R2", "R0", "R10", "SE3"][..]),

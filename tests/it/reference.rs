@@ -66,6 +66,13 @@ fn every_example_in_the_language_reference_checks() {
         )
         .unwrap();
     }
+    // Examples may extend the classic models too.
+    for entry in std::fs::read_dir(models_dir().join("classic")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "model") {
+            std::fs::copy(&path, dir.join(path.file_name().unwrap())).unwrap();
+        }
+    }
     for ex in &examples {
         if !BUNDLED.contains(&ex.name.as_str()) {
             std::fs::write(dir.join(format!("{}.model", ex.name)), &ex.text).unwrap();

@@ -617,6 +617,32 @@ impl Cas {
         if g.is_zero() || g.as_constant().is_some() {
             return Ok(None);
         }
+        self.trig_polynomial(g).map(Some)
+    }
+
+    /// The least common multiple of the denominators of `es` in lowest
+    /// terms, as [`Cas::common_factor`] writes it: wherever it vanishes,
+    /// one of `es` has a pole. `None` when every denominator is constant.
+    pub fn common_denominator(&mut self, es: &[ExprId]) -> Result<Option<ExprId>, CasError> {
+        let mut l = Poly::one();
+        for &e in es {
+            let rf = self.normal_form(e)?;
+            l = lcm(&l, &rf.den, &self.budget)?;
+        }
+        // (1 + t²) factors are no poles: they are the half-angle tangents'
+        // own denominators, cancelled in the sines and cosines.
+        let g = self.trig_polynomial(l)?;
+        let rf = self.normal_form(g)?;
+        if rf.num.as_constant().is_some() {
+            return Ok(None);
+        }
+        Ok(Some(g))
+    }
+
+    /// A polynomial in half-angle tangents (and other generators) as a
+    /// polynomial in the sines and cosines, `g/(1 + t²)^⌈deg_t g / 2⌉`,
+    /// with rational content 1 and a positive leading coefficient.
+    fn trig_polynomial(&mut self, g: Poly) -> Result<ExprId, CasError> {
         let bud = &self.budget;
         // Back to the sines and cosines: g/(1 + t²)^⌈deg_t g / 2⌉.
         let mut den = Poly::one();
@@ -631,7 +657,7 @@ impl Cas {
             c = -c;
         }
         let rf = self.cancel(g.scale(&c.recip()), den)?;
-        self.rf_to_expr(&rf).map(Some)
+        self.rf_to_expr(&rf)
     }
 
     /// `1 / a` in normal form.

@@ -166,6 +166,106 @@ fn parse_value(flag: &str, setting: &str, v: &str) -> Result<f64, String> {
     }
 }
 
+/// The zeros of a declared fiber basis's singular function (its poles and
+/// where it loses rank), which a trajectory must not reach: near them the
+/// momenta of that basis blow up.
+struct Guard {
+    cas: Cas,
+    factor: routh_compiler::cas::ExprId,
+    /// `(name, index in the state)` of each shape coordinate.
+    shape: Vec<(String, usize)>,
+    params: Vec<(String, f64)>,
+    /// `|factor|` at the start: the scale of "reached".
+    start: std::cell::Cell<Option<f64>>,
+}
+
+/// How close to zero, relative to its value at the start, the guard's
+/// factor counts as reached.
+const REACHED: f64 = 1e-6;
+
+impl Guard {
+    fn new(model: &Model, sys: &Interpreted) -> Result<Option<Guard>, Error> {
+        let mut cas = model.cas.clone();
+        let factor = routh_compiler::mechanics::singular::declared_basis_guard(&mut cas, model)
+            .map_err(|e| Error::Run(format!("error: the declared fiber basis: {e}")))?;
+        let Some(factor) = factor else {
+            return Ok(None);
+        };
+        let info = routh_runtime::reduced::Reduced::info(sys);
+        let shape = model
+            .shape_coords
+            .iter()
+            .filter_map(|c| {
+                info.state
+                    .iter()
+                    .position(|s| s == c)
+                    .map(|i| (c.clone(), i))
+            })
+            .collect();
+        let params = model
+            .params
+            .iter()
+            .map(|p| p.name.clone())
+            .zip(sys.parameters().iter().copied())
+            .collect();
+        Ok(Some(Guard {
+            cas,
+            factor,
+            shape,
+            params,
+            start: std::cell::Cell::new(None),
+        }))
+    }
+
+    /// The factor at the state `x`.
+    fn value(&self, x: &[f64]) -> f64 {
+        let env = |s: &Symbol| {
+            if s.primes != 0 {
+                return None;
+            }
+            let name = &*s.name;
+            self.shape
+                .iter()
+                .find(|(c, _)| c == name)
+                .map(|&(_, i)| x[i])
+                .or_else(|| self.params.iter().find(|(p, _)| p == name).map(|p| p.1))
+        };
+        self.cas.eval(self.factor, &env).unwrap_or(0.0)
+    }
+
+    /// Whether the state `x` is at the singular set (or across it from the
+    /// start).
+    fn reached(&self, x: &[f64]) -> bool {
+        let v = self.value(x);
+        match self.start.get() {
+            None => {
+                self.start.set(Some(v));
+                v.abs() <= REACHED
+            }
+            Some(v0) => v.abs() <= REACHED * v0.abs() || v * v0 < 0.0,
+        }
+    }
+
+    fn message(&self, model: &Model, t: Option<f64>) -> String {
+        let at = match t {
+            Some(t) => format!("at t = {t}"),
+            None => "at the start".to_string(),
+        };
+        let line = model
+            .fibers
+            .first()
+            .map(|f| {
+                let (l, c) = model.sources.line_col(f.span.file, f.span.start as usize);
+                format!("{}:{l}:{c}", model.sources.get(f.span.file).name)
+            })
+            .unwrap_or_default();
+        format!(
+            "error: the trajectory reaches the singular set of the declared fiber basis ({line}) {at}: where {} = 0, its momenta are undefined\n  = hint: remove the `fiber` statements, and routh chooses a basis regular wherever the constraints are",
+            self.cas.to_text(self.factor)
+        )
+    }
+}
+
 /// The fewest bytes a sample's value takes in the CSV, on average, for
 /// the estimate of [`Request::room`]: full-precision numbers take 17 or
 /// more, zeros 2.
@@ -255,11 +355,15 @@ pub fn simulate(
         momenta,
     } = settings(&model, sys, request).map_err(Error::Setting)?;
     let zero_inputs = routh_runtime::reduced::Reduced::info(&sys).inputs;
+    let guard = Guard::new(&model, &sys)?;
     let mut sim = Simulation::new(&sys)
         .options(request.options.clone())
         .t_end(request.t_end)
         .samples(request.samples)
         .on_step(progress);
+    if let Some(g) = &guard {
+        sim = sim.stop_when(|_, x| g.reached(x));
+    }
     if let Some(room) = request.room {
         // Every value takes at least its separator and a digit, and most
         // take a dozen or more: a low estimate of the output.
@@ -312,6 +416,9 @@ pub fn simulate(
             Error::Run(format!("error: {e}"))
         }
     })?;
+    if let (Some(g), Some(t)) = (&guard, run.stopped) {
+        return Err(Error::Run(g.message(&model, Some(t))));
+    }
     match written.and_then(|()| csv.flush()) {
         // A closed pipe (`routh simulate … | head`) ends the run, quietly.
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {

@@ -1065,7 +1065,10 @@ fn constrained_fiber(
             fdata[i * s + a] = v.get(i, 0);
         }
     }
-    let fmat = Matrix::new(n, s, fdata);
+    let fmat = match cx.model.fibers.is_empty() {
+        true => Matrix::new(n, s, fdata),
+        false => declared_fiber(cx, wg, s)?,
+    };
     let ft_i = fmat.transpose().mul(&mut cx.cas, &i_loc)?;
     let b = red.coupling.clone().expect("a Lagrangian gives B");
     let ft_b = fmat.transpose().mul(&mut cx.cas, &b)?;
@@ -1130,6 +1133,62 @@ fn constrained_fiber(
     red.nonholonomic_connection = Some(a_nh);
     red.momentum_inverse = Some(inv_t);
     Ok(())
+}
+
+/// The model's declared fiber basis (columns), checked: `s` vectors, each
+/// in the kernel of `ω_g`, independent.
+fn declared_fiber(cx: &mut Ctx<'_>, wg: &Matrix, s: usize) -> Result<Matrix, ReduceError> {
+    let fibers = &cx.model.fibers;
+    let (k, n) = (wg.rows(), wg.cols());
+    let all = |what: &str| -> Vec<(crate::diag::Span, String)> {
+        fibers.iter().map(|f| (f.span, what.to_string())).collect()
+    };
+    if fibers.len() != s {
+        return fail_at(
+            format!(
+                "the constraints leave a fiber of dimension {s} ({n} group velocities, {k} constraints), and {} fiber vector{} declared",
+                fibers.len(),
+                if fibers.len() == 1 { " is" } else { "s are" }
+            ),
+            all("a declared fiber vector"),
+            Some("declare one `fiber` vector per dimension of the kernel of the constraints, or none"),
+        );
+    }
+    for f in fibers {
+        for i in 0..k {
+            let terms: Vec<ExprId> = (0..n)
+                .map(|j| cx.cas.mul2(wg.get(i, j), f.components[j]))
+                .collect();
+            let r = cx.cas.add(&terms);
+            if !cx.is_zero(r)? {
+                let r = cx.simp(r)?;
+                return fail_at(
+                    format!(
+                        "a declared fiber vector is not in the kernel of constraint {}: ω_g f = {} there",
+                        i + 1,
+                        cx.cas.to_text(r)
+                    ),
+                    vec![
+                        (f.span, "this vector".to_string()),
+                        (cx.model.constraints[i].span, "this constraint".to_string()),
+                    ],
+                    Some("a fiber vector is a body velocity that satisfies every constraint"),
+                );
+            }
+        }
+    }
+    let data = (0..n)
+        .flat_map(|i| fibers.iter().map(move |f| f.components[i]))
+        .collect();
+    let fmat = Matrix::new(n, s, data);
+    if fmat.rank(&mut cx.cas)? < s {
+        return fail_at(
+            "the declared fiber vectors are dependent",
+            all("a declared fiber vector"),
+            Some("declare independent vectors: a basis of the kernel of the constraints"),
+        );
+    }
+    Ok(fmat)
 }
 
 /// `DA` of every connection present, with two shape coordinates or more.

@@ -261,6 +261,9 @@ fn singular_text(s: &mut String, model: &Model, red: &Reduction) {
         if let Some(f) = l.factor {
             parts.push(format!("where {} = 0", red.text(f)));
         }
+        if let Some(d) = l.poles {
+            parts.push(format!("poles where {} = 0", red.text(d)));
+        }
         for p in l.points.iter().take(4) {
             let at: Vec<String> = model
                 .shape_coords

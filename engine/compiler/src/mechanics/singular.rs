@@ -30,6 +30,9 @@ pub struct Locus {
     /// Further shapes of the sample where the minors vanish together (off
     /// the factor's zeros).
     pub points: Vec<Vec<f64>>,
+    /// The entries' common denominator: the matrix has a pole wherever it
+    /// vanishes (a declared basis may; routh's own never does).
+    pub poles: Option<ExprId>,
     /// Whether the set is proved to be exactly the factor's zeros and the
     /// points (`false`: the sample found nothing more).
     pub exact: bool,
@@ -38,7 +41,7 @@ pub struct Locus {
 impl Locus {
     /// Whether the set is empty.
     pub fn is_empty(&self) -> bool {
-        self.factor.is_none() && self.points.is_empty()
+        self.factor.is_none() && self.points.is_empty() && self.poles.is_none()
     }
 }
 
@@ -72,13 +75,9 @@ pub fn singularities(
     f: Option<&Matrix>,
 ) -> Result<Singularities, CasError> {
     let mut samples = 0;
-    let minors = row_minors(cas, wg)?;
-    let constraints = locus(cas, model, &minors, &mut samples)?;
+    let constraints = matrix_locus(cas, model, wg, &mut samples)?;
     let basis = match f {
-        Some(f) => {
-            let minors = row_minors(cas, &f.transpose())?;
-            Some(locus(cas, model, &minors, &mut samples)?)
-        }
+        Some(f) => Some(matrix_locus(cas, model, &f.transpose(), &mut samples)?),
         None => None,
     };
     Ok(Singularities {
@@ -86,6 +85,50 @@ pub fn singularities(
         basis,
         samples,
     })
+}
+
+/// A function of the shape that vanishes where the model's declared fiber
+/// basis (its `fiber` statements) loses rank or has a pole: the product of
+/// its minors' common factor and its entries' common denominator, whose
+/// zeros a trajectory must not reach. `None` when the model declares none,
+/// or its basis is regular wherever the minors' gcd shows.
+pub fn declared_basis_guard(cas: &mut Cas, model: &Model) -> Result<Option<ExprId>, CasError> {
+    let fibers = &model.fibers;
+    let Some(n) = fibers.first().map(|f| f.components.len()) else {
+        return Ok(None);
+    };
+    let data = fibers
+        .iter()
+        .flat_map(|f| f.components.iter().copied())
+        .collect();
+    let ft = Matrix::new(fibers.len(), n, data);
+    let mut samples = 0;
+    let l = matrix_locus(cas, model, &ft, &mut samples)?;
+    Ok(match (l.factor, l.poles) {
+        (Some(a), Some(b)) => Some(cas.mul2(a, b)),
+        (a, b) => a.or(b),
+    })
+}
+
+/// Where the `k × n` matrix `m` loses rank or has a pole.
+fn matrix_locus(
+    cas: &mut Cas,
+    model: &Model,
+    m: &Matrix,
+    samples: &mut usize,
+) -> Result<Locus, CasError> {
+    let minors = row_minors(cas, m)?;
+    let mut l = locus(cas, model, &minors, samples)?;
+    let on_shape = |cas: &Cas, e: ExprId| {
+        cas.free_symbols(e)
+            .iter()
+            .any(|s| s.primes == 0 && model.shape_coords.iter().any(|c| *c == *s.name))
+    };
+    l.poles = match cas.common_denominator(m.entries())? {
+        Some(d) if on_shape(cas, d) => Some(shape_part(cas, d, &on_shape)),
+        _ => None,
+    };
+    Ok(l)
 }
 
 /// The `k × k` minors of a `k × n` matrix (`k ≤ n`), at most
@@ -140,6 +183,7 @@ fn locus(
         return Ok(Locus {
             factor: None,
             points: Vec::new(),
+            poles: None,
             exact: false,
         });
     }
@@ -147,6 +191,7 @@ fn locus(
         return Ok(Locus {
             factor: None,
             points: Vec::new(),
+            poles: None,
             exact: true,
         });
     }
@@ -169,6 +214,7 @@ fn locus(
         return Ok(Locus {
             factor,
             points: Vec::new(),
+            poles: None,
             exact: true,
         });
     }
@@ -197,6 +243,7 @@ fn locus(
     Ok(Locus {
         factor,
         points,
+        poles: None,
         exact: one_variable,
     })
 }

@@ -139,6 +139,7 @@ struct Checker<'f> {
     rayleigh: Vec<(&'f Expr, Span)>,
     damping: Vec<(&'f Expr, &'f Expr, Span)>,
     constraints: Vec<(&'f Expr, Option<&'f Expr>, Span)>,
+    fibers: Vec<(&'f [Expr], Span)>,
     drives: BTreeMap<String, DriveStmt<'f>>,
     outputs: Vec<(&'f Name, &'f Expr, Option<String>, usize)>,
     bodies: Vec<(&'f Name, &'f [(Name, Expr)])>,
@@ -172,6 +173,7 @@ impl<'f> Checker<'f> {
             rayleigh: Vec::new(),
             damping: Vec::new(),
             constraints: Vec::new(),
+            fibers: Vec::new(),
             drives: BTreeMap::new(),
             outputs: Vec::new(),
             bodies: Vec::new(),
@@ -375,6 +377,9 @@ impl<'f> Checker<'f> {
                     StmtKind::Constraint { lhs, rhs } => {
                         self.constraints.push((lhs, rhs.as_ref(), stmt.span));
                     }
+                    StmtKind::Fiber { components } => {
+                        self.fibers.push((components, stmt.span));
+                    }
                     StmtKind::Drive {
                         coord,
                         mode,
@@ -444,6 +449,7 @@ impl<'f> Checker<'f> {
         let rayleigh = self.energy_sum(false);
         let damping = self.check_damping();
         let constraints = self.check_constraints();
+        let fibers = self.check_fibers(constraints.is_empty());
         let drives = self.check_drives();
         let outputs = self.check_outputs();
         let vectors = self.named_vectors();
@@ -519,6 +525,7 @@ impl<'f> Checker<'f> {
             lagrangian,
             rayleigh,
             constraints,
+            fibers,
             drives,
             outputs,
             vectors,
@@ -1403,6 +1410,63 @@ impl<'f> Checker<'f> {
         for (lhs, rhs, span) in self.constraints.clone() {
             if let Some((expr, form)) = self.velocity_linear(lhs, rhs, "constraint") {
                 out.push(Constraint { expr, span, form });
+            }
+        }
+        out
+    }
+
+    /// The declared fiber vectors: one component per group coordinate,
+    /// each a function of the shape and the parameters.
+    fn check_fibers(&mut self, unconstrained: bool) -> Vec<crate::model::Fiber> {
+        let n = self.group_coords.len();
+        let mut out = Vec::new();
+        for (components, span) in self.fibers.clone() {
+            if unconstrained {
+                self.err(
+                    Diagnostic::error(span, "a `fiber` vector without constraints")
+                        .hint("`fiber` declares a basis of the kernel of the constraints; add the `constraint` statements, or remove it"),
+                );
+                continue;
+            }
+            if components.len() != n && n > 0 {
+                self.err(
+                    Diagnostic::error(
+                        span,
+                        format!(
+                            "a fiber vector has one component per group velocity ({}): {n} expected, {} given",
+                            self.group_coords.join(", "),
+                            components.len()
+                        ),
+                    ),
+                );
+                continue;
+            }
+            let mut values = Vec::with_capacity(n);
+            for c in components {
+                let Some(v) = self.scalar(c, Ctx::Position, "a fiber vector's component") else {
+                    continue;
+                };
+                let group = self
+                    .cas
+                    .free_symbols(v)
+                    .into_iter()
+                    .find(|s| self.group_coords.iter().any(|g| **g == *s.name));
+                match group {
+                    Some(g) => self.err(
+                        Diagnostic::error(
+                            c.span,
+                            format!("a fiber vector depends on the shape only, not on the group coordinate `{}`", g.name),
+                        )
+                        .hint("its components are in body velocities, at the identity of the group"),
+                    ),
+                    None => values.push(v),
+                }
+            }
+            if values.len() == n {
+                out.push(crate::model::Fiber {
+                    components: values,
+                    span,
+                });
             }
         }
         out

@@ -122,6 +122,17 @@ pub struct Constraint {
     pub form: Vec<ExprId>,
 }
 
+/// A vector of a declared basis of the constrained fiber, in body
+/// velocities.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fiber {
+    /// One component per group coordinate, in the shape and the
+    /// parameters.
+    pub components: Vec<ExprId>,
+    /// The `fiber` statement, in [`Model::sources`].
+    pub span: Span,
+}
+
 /// How a shape coordinate is driven, with its default law.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Drive {
@@ -208,6 +219,9 @@ pub struct Model {
     pub rayleigh: Option<ExprId>,
     /// The constraints.
     pub constraints: Vec<Constraint>,
+    /// A declared basis of the constrained fiber (`fiber` statements;
+    /// empty: routh chooses a regular one).
+    pub fibers: Vec<Fiber>,
     /// One drive per shape coordinate, in shape order.
     pub drives: Vec<Drive>,
     /// The named outputs.

@@ -365,6 +365,12 @@ pub enum StmtKind {
         /// Right side (absent for `constraint omega`).
         rhs: Option<Expr>,
     },
+    /// `fiber (f_1, …, f_n)`: a vector of a declared basis of the
+    /// constrained fiber, in body velocities.
+    Fiber {
+        /// Its components, one per group coordinate.
+        components: Vec<Expr>,
+    },
     /// `drive phi acceleration = law`.
     Drive {
         /// The shape coordinate.
@@ -532,6 +538,13 @@ fn build_stmt(file: SourceId, p: Pair<'_, Rule>) -> Stmt {
             let rhs = parts.next().map(|q| build_expr(file, q));
             return Stmt {
                 kind: StmtKind::Constraint { lhs, rhs },
+                span,
+            };
+        }
+        Rule::fiber_stmt => {
+            let components = parts.map(|q| build_expr(file, q)).collect();
+            return Stmt {
+                kind: StmtKind::Fiber { components },
                 span,
             };
         }
