@@ -121,6 +121,13 @@ type Factors = Vec<(Var, u32)>;
 /// for the short ones, and each costs a pass over the terms.
 const HOMOGENISE_TERMS: usize = 48;
 
+/// The longest polynomial whose terms are grouped by common monomials
+/// ([`Cas::grouped`]): the search is quadratic in the terms.
+const GROUP_TERMS: usize = 24;
+
+/// How deep grouping recurses into the groups.
+const GROUP_DEPTH: usize = 3;
+
 impl Cas {
     /// A compact form of `e` for reading (see the module docs): the same
     /// function, as an expression in the `routh simplify` syntax.
@@ -200,6 +207,7 @@ impl Cas {
             let mut len = cas.text_len(best);
             let mut alternatives = vec![cas.collected(f)];
             alternatives.extend(cas.linearised(f));
+            alternatives.extend(cas.grouped(f, 0));
             if let Some(h) = cas.homogenised(f) {
                 alternatives.push(cas.collected(&h));
             }
@@ -217,8 +225,17 @@ impl Cas {
                 .iter()
                 .map(|f| self.factored_expr(f, true))
                 .collect();
+            let grouped_rest = self.grouped(&rest, 0);
             fs.push(self.factored_with(&rest, true, &mut shorter));
             out.push(self.arena.mul(&fs));
+            if let Some(g) = grouped_rest {
+                fs.pop();
+                fs.push(g);
+                out.push(self.arena.mul(&fs));
+            }
+        }
+        if let Some(g) = self.grouped(p, 0) {
+            out.push(g);
         }
         if let Some(l) = self.linearised(p) {
             out.push(l);
@@ -270,6 +287,90 @@ impl Cas {
             break;
         }
         (!factors.is_empty()).then_some((factors, rest))
+    }
+
+    /// `p` with its terms grouped by common monomial factors, greedily: the
+    /// monomial that divides the most terms (times its degree; ties by
+    /// text) is taken out of them, and each part is shown in its shortest
+    /// form, grouped again or with its contents taken out:
+    /// `(I1 + I2)*(m1 + m2) + m1*m2*(d1^2 + 2*d1*d2*cos(psi) + d2^2)`.
+    /// `None` when no monomial divides two terms and not all of them, or
+    /// `p` is long.
+    fn grouped(&mut self, p: &Poly, depth: usize) -> Option<ExprId> {
+        let terms = p.terms();
+        let n = terms.len();
+        if !(3..=GROUP_TERMS).contains(&n) || depth > GROUP_DEPTH {
+            return None;
+        }
+        let mut best: Option<(usize, usize, String, Mono)> = None;
+        for i in 0..n {
+            for j in i + 1..n {
+                let g = terms[i].0.gcd(&terms[j].0);
+                if g.0.is_empty() {
+                    continue;
+                }
+                let count = terms.iter().filter(|t| t.0.div(&g).is_some()).count();
+                if count == n {
+                    continue;
+                }
+                let degree: usize = g.0.iter().map(|&(_, e)| e as usize).sum();
+                let e = self.mono_to_expr(&g);
+                let text = self.to_text(e);
+                let key = (count * degree, count);
+                let better = match &best {
+                    None => true,
+                    Some((s, c, t, _)) => key > (*s, *c) || (key == (*s, *c) && text < *t),
+                };
+                if better {
+                    best = Some((key.0, key.1, text, g));
+                }
+            }
+        }
+        let (_, _, _, g) = best?;
+        let (mut inner, mut rest) = (Vec::new(), Vec::new());
+        for (m, q) in terms {
+            match m.div(&g) {
+                Some(d) => inner.push((d, q.clone())),
+                None => rest.push((m.clone(), q.clone())),
+            }
+        }
+        let q = self.shortest_part(&Poly::from_terms(inner), depth + 1);
+        let r = self.shortest_part(&Poly::from_terms(rest), depth + 1);
+        let ge = self.mono_to_expr(&g);
+        let gq = self.arena.mul(&[ge, q]);
+        Some(self.arena.add(&[gq, r]))
+    }
+
+    /// The shortest of a part's factored form, its contents taken out, its
+    /// grouped form ([`Cas::grouped`]) and, with sines and cosines, its
+    /// collected and homogenised forms.
+    fn shortest_part(&mut self, p: &Poly, depth: usize) -> ExprId {
+        let mut cands = vec![self.factored_expr(p, true)];
+        if let Some((factors, rest)) = self.content_factors(p) {
+            let mut fs: Vec<ExprId> = factors
+                .iter()
+                .map(|f| self.factored_expr(f, true))
+                .collect();
+            fs.push(self.factored_expr(&rest, true));
+            cands.push(self.arena.mul(&fs));
+        }
+        cands.extend(self.grouped(p, depth));
+        if self.has_trig(p) && p.len() <= HOMOGENISE_TERMS {
+            // `1 - cos(a)^2` reads `sin(a)^2`.
+            cands.push(self.collected(p));
+            if let Some(h) = self.homogenised(p) {
+                cands.push(self.collected(&h));
+            }
+        }
+        let mut best = cands[0];
+        let mut len = self.text_len(best);
+        for c in cands.into_iter().skip(1) {
+            let l = self.text_len(c);
+            if l < len {
+                (best, len) = (c, l);
+            }
+        }
+        best
     }
 
     /// `p` as a sum over its products of sines and cosines, each with its

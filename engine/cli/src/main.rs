@@ -968,6 +968,16 @@ fn simulate(
             list.join(", ")
         );
     }
+    if !outcome.free.is_empty() {
+        let (verb, them) = match outcome.free.len() {
+            1 => ("is", "it"),
+            _ => ("are", "them"),
+        };
+        eprintln!(
+            "note: {} {verb} free under the constraints and started at 0 (give --init to set {them})",
+            outcome.free.join(", ")
+        );
+    }
     let run = &outcome.run;
     let s = &run.stats;
     let summary = format!(

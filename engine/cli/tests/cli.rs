@@ -497,6 +497,17 @@ fn simulate_starts_from_momenta_and_agreeing_drives() {
     assert_eq!(first[11], 0.5);
     assert_eq!(first[7], 0.0);
     assert!(first[6] > 0.0 && first[8] > 0.0, "{first:?}");
+    // The sleigh's heading rate is free under its one constraint.
+    let sleigh = format!(
+        "{}/../../models/classic/chaplygin_sleigh.model",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let (code, _, err) = routh(&["simulate", &sleigh, "--init", "x'=1", "--samples", "3"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("note: theta' is free under the constraints and started at 0"),
+        "{err}"
+    );
     let beanie = model("beanie");
     let (code, _, err) = routh(&[
         "simulate",

@@ -612,3 +612,28 @@ fn trig_fractions_take_the_free_ring_path_to_the_same_form() {
     }
     assert!(fast_paths > 100, "{fast_paths}");
 }
+
+/// Presentation groups terms by their common monomials and takes out the
+/// contents of each group: Elroy's beanie's denominator reads as its
+/// structure, and the common factors of gcd-free parts are found.
+#[test]
+fn presentation_groups_terms_by_common_factors() {
+    let mut cas = Cas::new();
+    for (src, want) in [
+        (
+            "(m1 + m2)*(I1*m1 + I1*m2 + I2*m1 + I2*m2 + d1^2*m1*m2 + 2*d1*d2*m1*m2*cos(psi) + d2^2*m1*m2)",
+            "(m1 + m2)*(m1*m2*(d1^2 + 2*d1*d2*cos(psi) + d2^2) + (I1 + I2)*(m1 + m2))",
+        ),
+        (
+            "I1*m1 + I1*m2 + d1^2*m1*m2 + d1*d2*m1*m2*cos(psi)",
+            "I1*(m1 + m2) + d1*m1*m2*(d1 + d2*cos(psi))",
+        ),
+    ] {
+        let e = parse(&mut cas, src);
+        let p = cas.present(e).unwrap();
+        assert_eq!(cas.to_text(p), want, "{src}");
+        // The same function.
+        let d = cas.sub(p, e);
+        assert!(cas.is_zero(d).unwrap());
+    }
+}

@@ -105,6 +105,9 @@ pub struct Outcome {
     /// Initial velocities not given that followed from the constraints
     /// (`name'` and value).
     pub solved: Vec<(String, f64)>,
+    /// Group velocities not given that the constraints leave free: they
+    /// started at zero (`name'`).
+    pub free: Vec<String>,
 }
 
 /// One drive given by `--input`.
@@ -379,12 +382,25 @@ pub fn simulate(
         }
     }
     let coords = model.coordinates();
-    let mut solved = Vec::new();
+    let mut solved: Vec<(String, f64)> = Vec::new();
+    let mut free = Vec::new();
     let mut written: std::io::Result<()> = Ok(());
     let mut line = String::new();
     let run = sim
         .initial_state_with_momenta(&q, &v, &given, &momenta)
         .and_then(|(x0, s)| {
+            // Group velocities that neither the constraints nor the given
+            // velocities (or momenta) fix: they start at zero.
+            let has_momenta = routh_runtime::reduced::Reduced::info(&sys)
+                .state
+                .iter()
+                .any(|s| !s.ends_with('\'') && !coords.contains(s));
+            if !model.constraints.is_empty() && has_momenta && momenta.is_empty() {
+                free = (0..model.group_coords.len())
+                    .filter(|&i| !given[i] && !s.iter().any(|&(j, _)| j == i))
+                    .map(|i| format!("{}'", coords[i]))
+                    .collect();
+            }
             solved = s
                 .into_iter()
                 .map(|(i, value)| (format!("{}'", coords[i]), value))
@@ -431,6 +447,7 @@ pub fn simulate(
         model,
         zero_inputs,
         solved,
+        free,
     })
 }
 
