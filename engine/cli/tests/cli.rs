@@ -86,6 +86,14 @@ fn model(name: &str) -> String {
     format!("{}/../../models/{name}.model", env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The path of a model of `models/classic/`.
+fn classic(name: &str) -> String {
+    format!(
+        "{}/../../models/classic/{name}.model",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
 /// The names of the bundled models (`models/*.model`), sorted.
 fn bundled() -> Vec<String> {
     let mut names: Vec<String> =
@@ -468,10 +476,7 @@ fn simulate_errors_name_the_setting() {
 /// coordinate's velocity when it is the drive's.
 #[test]
 fn simulate_starts_from_momenta_and_agreeing_drives() {
-    let board = format!(
-        "{}/../../models/classic/snakeboard.model",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let board = classic("snakeboard");
     let (code, out, err) = routh(&[
         "simulate",
         &board,
@@ -498,10 +503,7 @@ fn simulate_starts_from_momenta_and_agreeing_drives() {
     assert_eq!(first[7], 0.0);
     assert!(first[6] > 0.0 && first[8] > 0.0, "{first:?}");
     // The sleigh's heading rate is free under its one constraint.
-    let sleigh = format!(
-        "{}/../../models/classic/chaplygin_sleigh.model",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let sleigh = classic("chaplygin_sleigh");
     let (code, _, err) = routh(&["simulate", &sleigh, "--init", "x'=1", "--samples", "3"]);
     assert_eq!(code, 0, "{err}");
     assert!(
@@ -528,10 +530,7 @@ fn simulate_starts_from_momenta_and_agreeing_drives() {
 /// Velocities not given follow from the constraints, and the run says so.
 #[test]
 fn simulate_completes_the_velocities_from_the_constraints() {
-    let board = format!(
-        "{}/../../models/classic/snakeboard.model",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let board = classic("snakeboard");
     let (code, out, err) = routh(&[
         "simulate",
         &board,

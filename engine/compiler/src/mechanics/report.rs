@@ -303,28 +303,15 @@ fn angle_text(x: f64) -> String {
         let num = q * den;
         if (num - num.round()).abs() < 1e-12 {
             let n = num.round() as i64;
+            let times = match n {
+                1 => String::new(),
+                -1 => "-".into(),
+                n => format!("{n}*"),
+            };
             return match (n, den as i64) {
                 (0, _) => "0".to_string(),
-                (n, 1) => format!(
-                    "{}pi",
-                    if n == 1 {
-                        String::new()
-                    } else if n == -1 {
-                        "-".into()
-                    } else {
-                        format!("{n}*")
-                    }
-                ),
-                (n, d) => format!(
-                    "{}pi/{d}",
-                    if n == 1 {
-                        String::new()
-                    } else if n == -1 {
-                        "-".into()
-                    } else {
-                        format!("{n}*")
-                    }
-                ),
+                (_, 1) => format!("{times}pi"),
+                (_, d) => format!("{times}pi/{d}"),
             };
         }
     }
