@@ -269,6 +269,7 @@ fn the_json_report_has_the_documented_layout() {
             "constraint_basis",
             "nonholonomic_connection",
             "momentum_inverse",
+            "singular_set",
             "curvature",
         ] {
             assert!(v["objects"].get(key).is_some(), "{name}: no objects.{key}");
@@ -287,8 +288,15 @@ fn the_json_report_has_the_documented_layout() {
         // Deterministic.
         assert_eq!(text, report::json(&m, &reduce(&m).unwrap()), "{name}");
     }
+    let (m, r) = derive("kinematic_car");
+    let v: serde_json::Value = serde_json::from_str(&report::json(&m, &r)).unwrap();
+    let s = &v["objects"]["singular_set"];
+    assert_eq!(s["constraints"]["zeros_of"], "cos(phi)");
+    assert_eq!(s["constraints"]["exact"], true);
+    assert!(s["basis"].is_null());
     let (m, r) = derive("beanie");
     let v: serde_json::Value = serde_json::from_str(&report::json(&m, &r)).unwrap();
+    assert!(v["objects"]["singular_set"].is_null());
     assert!(v["objects"]["stokes_connection"].is_null());
     assert_eq!(v["invariant"]["lagrangian"], true);
     assert!(v["invariant"]["rayleigh"].is_null());

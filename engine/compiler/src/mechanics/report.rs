@@ -607,6 +607,40 @@ impl Json {
     }
 }
 
+/// The singular set ([`Reduction::singularities`]), or `null`.
+fn jsingular(red: &Reduction) -> Json {
+    let Some(s) = &red.singularities else {
+        return Json::Null;
+    };
+    let locus = |l: &super::singular::Locus| {
+        Json::Obj(vec![
+            (
+                "zeros_of".into(),
+                l.factor.map_or(Json::Null, |e| jexpr(red, e)),
+            ),
+            (
+                "poles_of".into(),
+                l.poles.map_or(Json::Null, |e| jexpr(red, e)),
+            ),
+            (
+                "points".into(),
+                Json::Arr(
+                    l.points
+                        .iter()
+                        .map(|p| Json::Arr(p.iter().map(|&x| Json::Num(x)).collect()))
+                        .collect(),
+                ),
+            ),
+            ("exact".into(), Json::Bool(l.exact)),
+        ])
+    };
+    Json::Obj(vec![
+        ("constraints".into(), locus(&s.constraints)),
+        ("basis".into(), s.basis.as_ref().map_or(Json::Null, locus)),
+        ("samples".into(), Json::Num(s.samples as f64)),
+    ])
+}
+
 fn jexpr(red: &Reduction, e: ExprId) -> Json {
     match red.shown_number(e) {
         Some(v) => Json::Num(v),
@@ -679,6 +713,7 @@ pub fn json(model: &Model, red: &Reduction) -> String {
             "momentum_inverse".into(),
             jmatrix(red, red.momentum_inverse.as_ref()),
         ),
+        ("singular_set".into(), jsingular(red)),
         ("curvature".into(), curvature),
         (
             "reduced_lagrangian".into(),
