@@ -240,7 +240,7 @@ impl Reduction {
 /// A symbol's value at a sample point: a parameter's default, or
 /// `shape(i)` for the `i`-th shape coordinate (velocities and other symbols
 /// have none).
-fn sample(model: &Model, s: &Symbol, shape: impl Fn(usize) -> f64) -> Option<f64> {
+pub(super) fn sample(model: &Model, s: &Symbol, shape: impl Fn(usize) -> f64) -> Option<f64> {
     if s.primes != 0 {
         return None;
     }

@@ -273,7 +273,7 @@ fn common_zeros(cas: &Cas, model: &Model, es: &[ExprId], sample: &[Vec<f64>]) ->
     let values: Vec<Option<Vec<f64>>> = sample
         .iter()
         .map(|r| {
-            let env = |s: &Symbol| value(model, s, r);
+            let env = |s: &Symbol| super::reduce::sample(model, s, |i| r[i]);
             es.iter().map(|&e| cas.eval(e, &env).ok()).collect()
         })
         .collect();
@@ -292,19 +292,6 @@ fn common_zeros(cas: &Cas, model: &Model, es: &[ExprId], sample: &[Vec<f64>]) ->
         })
         .map(|(r, _)| r.clone())
         .collect()
-}
-
-/// A symbol's value at the shape `r`: a parameter's default, a shape
-/// coordinate's entry.
-fn value(model: &Model, s: &Symbol, r: &[f64]) -> Option<f64> {
-    if s.primes != 0 {
-        return None;
-    }
-    if let Some(p) = model.params.iter().find(|p| *p.name == *s.name) {
-        return Some(p.default);
-    }
-    let i = model.shape_coords.iter().position(|c| *c == *s.name)?;
-    Some(r[i])
 }
 
 /// Shapes covering `[−π, π)^m`: a grid of a multiple of four points per
