@@ -1,6 +1,6 @@
-//! Printers: human text, LaTeX, and Rust `f64` expressions.
+//! Printers: human text, LaTeX, Rust `f64` expressions and SymPy.
 //!
-//! All three share the same reading of a canonical expression: the terms of
+//! All of them share the same reading of a canonical expression: the terms of
 //! a sum with the constant last and a positive term first, and a product
 //! split into sign, numerator and denominator (negative powers), so that
 //! `Mul(-2, x, y^-1)` prints as `-2*x/y`.
@@ -139,6 +139,97 @@ impl Arena {
         rust(self, e, 0, false, sym, &mut s);
         s
     }
+
+    /// Text that SymPy's parser (`sympify`, `parse_expr`) reads as this
+    /// expression exactly: [`sympy_text`] of [`Arena::to_text`].
+    pub fn to_sympy(&self, e: ExprId) -> String {
+        sympy_text(&self.to_text(e))
+    }
+}
+
+// ----- SymPy ------------------------------------------------------------------
+
+/// The names SymPy's parser resolves to objects of its own rather than to
+/// symbols: everything `from sympy import *` brings, Python's builtins and
+/// keywords (SymPy 1.14, Python 3.11; one per line, sorted).
+const SYMPY_NAMES: &str = include_str!("sympy_names.txt");
+
+/// Whether SymPy's parser reads `name` as one of its own objects
+/// (`beta`, `E`, `I`, `gamma`, `S`, `lambda`, …).
+pub fn sympy_reserved(name: &str) -> bool {
+    SYMPY_NAMES.lines().any(|l| l == name)
+}
+
+/// SymPy's spelling of a symbol: `phi'` is `phi_d` and `phi''` is
+/// `phi_dd`; a name SymPy would read as one of its own objects is written
+/// `Symbol('beta')`.
+pub fn sympy_symbol(s: &Symbol) -> String {
+    let name = match s.primes {
+        0 => s.name.to_string(),
+        n => format!("{}_{}", s.name, "d".repeat(n as usize)),
+    };
+    match sympy_reserved(&name) {
+        true => format!("Symbol('{name}')"),
+        false => name,
+    }
+}
+
+/// Rewrites expression text in routh's syntax (as [`Arena::to_text`]
+/// prints it) for SymPy: `^` is `**`, symbols are spelled by
+/// [`sympy_symbol`], `abs` is `Abs`; numbers, `pi`, the other functions
+/// and the operators are the same in both.
+pub fn sympy_text(text: &str) -> String {
+    let b = text.as_bytes();
+    let mut out = String::with_capacity(text.len() + text.len() / 8);
+    let mut i = 0;
+    while i < b.len() {
+        let c = b[i];
+        if c.is_ascii_alphabetic() || c == b'_' {
+            let start = i;
+            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
+                i += 1;
+            }
+            let name = &text[start..i];
+            let mut primes = 0u8;
+            while i < b.len() && b[i] == b'\'' {
+                primes = primes.saturating_add(1);
+                i += 1;
+            }
+            let call = primes == 0 && b.get(i) == Some(&b'(');
+            match name {
+                "abs" if call => out.push_str("Abs"),
+                _ if call || (name == "pi" && primes == 0) => out.push_str(name),
+                _ => out.push_str(&sympy_symbol(&Symbol::new(name, primes))),
+            }
+        } else if c.is_ascii_digit() || c == b'.' {
+            // A number, with its exponent (`1e-3`): the letter is not a name.
+            let start = i;
+            while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.') {
+                i += 1;
+            }
+            if i < b.len() && (b[i] == b'e' || b[i] == b'E') {
+                let mut j = i + 1;
+                if j < b.len() && (b[j] == b'+' || b[j] == b'-') {
+                    j += 1;
+                }
+                if j < b.len() && b[j].is_ascii_digit() {
+                    i = j;
+                    while i < b.len() && b[i].is_ascii_digit() {
+                        i += 1;
+                    }
+                }
+            }
+            out.push_str(&text[start..i]);
+        } else if c == b'^' {
+            out.push_str("**");
+            i += 1;
+        } else {
+            let ch = text[i..].chars().next().unwrap_or(' ');
+            out.push(ch);
+            i += ch.len_utf8();
+        }
+    }
+    out
 }
 
 impl Arena {

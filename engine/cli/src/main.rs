@@ -360,6 +360,10 @@ enum Format {
     Latex,
     /// A Rust `f64` expression.
     Rust,
+    /// Text SymPy parses exactly (`sympify`): `phi'` is `phi_d`, `^` is
+    /// `**`, and a name SymPy would read as its own (`beta`, `E`, `I`) is
+    /// `Symbol('beta')`.
+    Sympy,
 }
 
 /// Largest result printed, in tree nodes; beyond it the text would run to
@@ -379,6 +383,7 @@ fn render(cas: &Cas, e: ExprId, format: Format) -> Result<String, Failure> {
         Format::Text => cas.to_text(e),
         Format::Latex => cas.to_latex(e),
         Format::Rust => cas.to_rust(e, &rust_symbol),
+        Format::Sympy => cas.to_sympy(e),
     })
 }
 
@@ -642,6 +647,7 @@ fn run(cli: Cli) -> Result<String, Failure> {
                         ..Default::default()
                     },
                     room: csv.as_deref().and_then(free_space),
+                    ..Default::default()
                 },
                 csv.as_deref(),
             )

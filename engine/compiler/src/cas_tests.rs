@@ -269,6 +269,12 @@ fn printers() {
     insta::assert_snapshot!(cas.to_text(s), @"(J_B*a*theta'^2 + J_B*b*theta'^2 + 2*a*sqrt(x) + 2*b*sqrt(x) + l*m*cos(phi)^2 - l*m)/(2*(a + b))");
     insta::assert_snapshot!(cas.to_latex(e), @r"\frac{J_{B} \dot{\theta}^{2}}{2} - \frac{l m \sin^{2}\phi}{2 \left(a + b\right)} + \sqrt{x}");
     insta::assert_snapshot!(cas.to_rust(e, &print::rust_symbol), @"(0.5_f64 * J_B * theta_dot.powi(2)) - (0.5_f64 * l * m * phi.sin().powi(2) / (a + b)) + x.sqrt()");
+    insta::assert_snapshot!(cas.to_sympy(e), @"J_B*theta_d**2/2 - l*m*sin(phi)**2/(2*(a + b)) + sqrt(x)");
+    // Names SymPy reads as its own objects become symbols; primes, powers
+    // and `abs` take SymPy's spelling; numbers keep their exponents.
+    let f = parse(&mut cas, "beta''*E^2 + abs(gamma - x') + pi*lambda_1 + I/3");
+    insta::assert_snapshot!(cas.to_sympy(f), @"pi*lambda_1 + Symbol('E')**2*beta_dd + Symbol('I')/3 + Abs(Symbol('gamma') - x_d)");
+    assert_eq!(print::sympy_text("2.5e-3*x^2"), "2.5e-3*x**2");
     let g = parse(&mut cas, "x''/(y*z^2) - 3/4");
     insta::assert_snapshot!(cas.to_latex(g), @r"\frac{\ddot{x}}{y z^{2}} - \frac{3}{4}");
 }

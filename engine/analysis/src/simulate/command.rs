@@ -30,6 +30,9 @@ pub struct Request {
     pub init: Vec<String>,
     /// `NAME'=EXPR`, `NAME''=EXPR` or `tau_NAME=EXPR` drives.
     pub inputs: Vec<String>,
+    /// `NAME'`, `NAME''` or `tau_NAME`: drives whose values the caller's
+    /// law gives at run time ([`simulate_rows`]), in this order.
+    pub external: Vec<String>,
     /// The end time.
     pub t_end: f64,
     /// The number of samples from 0 to `t_end`.
@@ -48,6 +51,7 @@ impl Default for Request {
             params: Vec::new(),
             init: Vec::new(),
             inputs: Vec::new(),
+            external: Vec::new(),
             t_end: 10.0,
             samples: 201,
             options: Options::default(),
@@ -110,12 +114,13 @@ pub struct Outcome {
     pub free: Vec<String>,
 }
 
-/// One drive given by `--input`.
+/// One drive given by `--input` (with its law) or by the caller's law
+/// (`law` is `None`).
 #[derive(Debug, PartialEq)]
 struct InputSpec {
     coordinate: String,
     mode: &'static str,
-    law: String,
+    law: Option<String>,
 }
 
 fn split_setting<'a>(flag: &str, s: &'a str) -> Result<(&'a str, &'a str), String> {
@@ -127,6 +132,14 @@ fn split_setting<'a>(flag: &str, s: &'a str) -> Result<(&'a str, &'a str), Strin
 
 fn parse_input(s: &str, shape: &[String]) -> Result<InputSpec, String> {
     let (lhs, law) = split_setting("--input", s)?;
+    let mut spec = parse_driven(s, lhs, shape)?;
+    spec.law = Some(law.to_string());
+    Ok(spec)
+}
+
+/// The coordinate and mode of `lhs` (`NAME'`, `NAME''`, `tau_NAME`), in the
+/// setting `s`.
+fn parse_driven(s: &str, lhs: &str, shape: &[String]) -> Result<InputSpec, String> {
     let (coordinate, mode) = if let Some(c) = lhs.strip_suffix("''") {
         (c, "acceleration")
     } else if let Some(c) = lhs.strip_suffix('\'') {
@@ -147,7 +160,7 @@ fn parse_input(s: &str, shape: &[String]) -> Result<InputSpec, String> {
     Ok(InputSpec {
         coordinate: coordinate.to_string(),
         mode,
-        law: law.to_string(),
+        law: None,
     })
 }
 
@@ -291,19 +304,34 @@ fn bytes(n: u64) -> String {
 
 /// Loads the model at `path` with the request's inputs as its drives.
 pub fn load(path: &Path, inputs: &[String]) -> Result<Model, Error> {
-    let base = model::load(path).map_err(|d| Error::Model(d.to_string()))?;
-    if inputs.is_empty() {
-        return Ok(base);
-    }
-    with_inputs(path, base, inputs).map_err(Error::Setting)
+    load_with(path, inputs, &[])
 }
 
-/// `base`, the model at `path`, with `inputs` as its drives.
-fn with_inputs(path: &Path, base: Model, inputs: &[String]) -> Result<Model, String> {
-    let specs: Vec<InputSpec> = inputs
+/// Loads the model at `path` with `inputs` (`NAME'=EXPR`, …) as its drives,
+/// and `external` (`NAME'`, …) as drives without a law: free inputs.
+pub fn load_with(path: &Path, inputs: &[String], external: &[String]) -> Result<Model, Error> {
+    let base = model::load(path).map_err(|d| Error::Model(d.to_string()))?;
+    if inputs.is_empty() && external.is_empty() {
+        return Ok(base);
+    }
+    with_inputs(path, base, inputs, external).map_err(Error::Setting)
+}
+
+/// `base`, the model at `path`, with `inputs` and `external` as its drives.
+fn with_inputs(
+    path: &Path,
+    base: Model,
+    inputs: &[String],
+    external: &[String],
+) -> Result<Model, String> {
+    let mut specs: Vec<InputSpec> = inputs
         .iter()
         .map(|s| parse_input(s, &base.shape_coords))
         .collect::<Result<_, _>>()?;
+    for s in external {
+        specs.push(parse_driven(s, s.trim(), &base.shape_coords)?);
+    }
+    let inputs: Vec<String> = inputs.iter().chain(external).cloned().collect();
     for (i, a) in specs.iter().enumerate() {
         if specs[..i].iter().any(|b| b.coordinate == a.coordinate) {
             return Err(format!(
@@ -327,7 +355,10 @@ fn with_inputs(path: &Path, base: Model, inputs: &[String]) -> Result<Model, Str
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let drive = |s: &InputSpec| format!("drive {} {} = {}\n", s.coordinate, s.mode, s.law);
+    let drive = |s: &InputSpec| match &s.law {
+        Some(law) => format!("drive {} {} = {law}\n", s.coordinate, s.mode),
+        None => format!("drive {} {}\n", s.coordinate, s.mode),
+    };
     // Each input alone first, so that an error names its --input.
     for (s, spec) in inputs.iter().zip(&specs) {
         model::load_str("--input", &(header.clone() + &drive(spec)), Some(dir))
@@ -348,7 +379,50 @@ pub fn simulate(
     progress: impl FnMut(f64),
     csv: &mut dyn std::io::Write,
 ) -> Result<Outcome, Error> {
-    let model = load(path, &request.inputs)?;
+    let mut written: std::io::Result<()> = Ok(());
+    let mut line = String::new();
+    let mut header = true;
+    let outcome = simulate_rows(path, request, None, progress, &mut |columns, row| {
+        if written.is_err() {
+            return false;
+        }
+        line.clear();
+        // The header with the first row: a run refused before it writes
+        // nothing.
+        if std::mem::take(&mut header) {
+            line.push_str(&columns.join(","));
+            line.push('\n');
+        }
+        csv_row(&mut line, row);
+        written = csv.write_all(line.as_bytes());
+        written.is_ok()
+    })?;
+    match written.and_then(|()| csv.flush()) {
+        // A closed pipe (`routh simulate … | head`) ends the run, quietly.
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(Error::Run(format!("error: writing the trajectory: {e}")))
+        }
+        _ => Ok(outcome),
+    }
+}
+
+/// The caller's law for [`Request::external`]: given the time and the
+/// state, it writes one value per external drive, in their order. A value
+/// that is not finite stops the run with an error naming the drive.
+pub type ExternalLaw<'a> = &'a mut dyn FnMut(f64, &[f64], &mut [f64]);
+
+/// Simulates a model file as `request` says, handing each sample to `row`
+/// with the column names as it is reached (`row` returns `false` to stop
+/// the run); `law` gives the values of the request's external drives
+/// (`None`: they are held at zero).
+pub fn simulate_rows(
+    path: &Path,
+    request: &Request,
+    law: Option<ExternalLaw<'_>>,
+    progress: impl FnMut(f64),
+    row: &mut dyn FnMut(&[String], &[f64]) -> bool,
+) -> Result<Outcome, Error> {
+    let model = load_with(path, &request.inputs, &request.external)?;
     let sys = Interpreted::new(&model).map_err(|e| Error::Run(format!("error: {e}")))?;
     let Settings {
         sys,
@@ -357,13 +431,47 @@ pub fn simulate(
         given,
         momenta,
     } = settings(&model, sys, request).map_err(Error::Setting)?;
-    let zero_inputs = routh_runtime::reduced::Reduced::info(&sys).inputs;
+    let info = routh_runtime::reduced::Reduced::info(&sys);
+    // Where each external drive's value goes among the model's free
+    // inputs (the drives without a law, in order).
+    let slots: Vec<usize> = request
+        .external
+        .iter()
+        .map(|e| {
+            let coordinate = parse_driven(e, e.trim(), &model.shape_coords)?.coordinate;
+            model
+                .drives
+                .iter()
+                .filter(|d| d.law.is_none())
+                .position(|d| d.coordinate == coordinate)
+                .ok_or_else(|| format!("error: `{e}` is not a free input of the model"))
+        })
+        .collect::<Result<_, String>>()
+        .map_err(Error::Setting)?;
+    let zero_inputs: Vec<String> = info
+        .inputs
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| law.is_none() || !slots.contains(i))
+        .map(|(_, u)| u.clone())
+        .collect();
     let guard = Guard::new(&model, &sys)?;
     let mut sim = Simulation::new(&sys)
         .options(request.options.clone())
         .t_end(request.t_end)
         .samples(request.samples)
         .on_step(progress);
+    if let Some(law) = law {
+        let (n, mut values, slots) = (info.inputs.len(), vec![0.0; slots.len()], &slots);
+        sim = sim.feedback(move |t, x: &DVector<f64>| {
+            law(t, x.as_slice(), &mut values);
+            let mut u = DVector::zeros(n);
+            for (&slot, &value) in slots.iter().zip(&values) {
+                u[slot] = value;
+            }
+            u
+        });
+    }
     if let Some(g) = &guard {
         sim = sim.stop_when(|_, x| g.reached(x));
     }
@@ -384,14 +492,13 @@ pub fn simulate(
     let coords = model.coordinates();
     let mut solved: Vec<(String, f64)> = Vec::new();
     let mut free = Vec::new();
-    let mut written: std::io::Result<()> = Ok(());
-    let mut line = String::new();
+    let columns = sim.columns();
     let run = sim
         .initial_state_with_momenta(&q, &v, &given, &momenta)
         .and_then(|(x0, s)| {
             // Group velocities that neither the constraints nor the given
             // velocities (or momenta) fix: they start at zero.
-            let has_momenta = routh_runtime::reduced::Reduced::info(&sys)
+            let has_momenta = info
                 .state
                 .iter()
                 .any(|s| !s.ends_with('\'') && !coords.contains(s));
@@ -405,21 +512,7 @@ pub fn simulate(
                 .into_iter()
                 .map(|(i, value)| (format!("{}'", coords[i]), value))
                 .collect();
-            // The header with the first row: a run refused before it
-            // writes nothing.
-            let mut header = Some(sim.columns().join(",") + "\n");
-            sim.run_each(x0, |row, _| {
-                if written.is_err() {
-                    return false;
-                }
-                line.clear();
-                if let Some(h) = header.take() {
-                    line.push_str(&h);
-                }
-                csv_row(&mut line, row);
-                written = csv.write_all(line.as_bytes());
-                written.is_ok()
-            })
+            sim.run_each(x0, |r, _| row(&columns, r))
         })
         .map_err(|e| match e {
         super::SimError::Constraint { index, residual } => Error::Setting(format!(
@@ -427,20 +520,20 @@ pub fn simulate(
             index + 1,
             model.cas.to_text(model.constraints[index].expr)
         )),
-        super::SimError::BadInput(_) => Error::Setting(format!("error: {e}")),
-        super::SimError::Input { .. } | super::SimError::Solve(_) => {
-            Error::Run(format!("error: {e}"))
+        super::SimError::Input { name, t, value } => {
+            match info.inputs.iter().position(|u| *u == name).and_then(|i| slots.iter().position(|&s| s == i)) {
+                Some(k) => Error::Run(format!(
+                    "error: the law of input `{}` gave {value} at t = {t}",
+                    request.external[k].trim()
+                )),
+                None => Error::Run(format!("error: input {name} is {value} at t = {t}")),
+            }
         }
+        super::SimError::BadInput(_) => Error::Setting(format!("error: {e}")),
+        super::SimError::Solve(_) => Error::Run(format!("error: {e}")),
     })?;
     if let (Some(g), Some(t)) = (&guard, run.stopped) {
         return Err(Error::Run(g.message(&model, Some(t))));
-    }
-    match written.and_then(|()| csv.flush()) {
-        // A closed pipe (`routh simulate … | head`) ends the run, quietly.
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
-            return Err(Error::Run(format!("error: writing the trajectory: {e}")));
-        }
-        _ => {}
     }
     Ok(Outcome {
         run,
@@ -537,7 +630,7 @@ mod tests {
             InputSpec {
                 coordinate: "phi".into(),
                 mode: "acceleration",
-                law: "sin(t)".into()
+                law: Some("sin(t)".into())
             }
         );
         assert_eq!(parse_input("nu' = 2", &shape).unwrap().mode, "velocity");
@@ -550,6 +643,57 @@ mod tests {
         let e = parse_input("phi=1", &shape).unwrap_err();
         assert!(e.contains("phi'=EXPR"), "{e}");
         assert!(parse_input("phi'=", &shape).is_err());
+    }
+
+    fn rows(request: &Request, law: Option<ExternalLaw<'_>>) -> Result<Vec<Vec<f64>>, Error> {
+        let beanie = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/beanie.model");
+        let mut rows = Vec::new();
+        simulate_rows(&beanie, request, law, |_| {}, &mut |_, r| {
+            rows.push(r.to_vec());
+            true
+        })?;
+        Ok(rows)
+    }
+
+    #[test]
+    fn an_external_law_drives_as_the_same_law_written_as_an_input() {
+        let written = Request {
+            inputs: vec!["phi'=cos(2*t)".into()],
+            samples: 11,
+            t_end: 2.0,
+            ..Default::default()
+        };
+        let external = Request {
+            inputs: Vec::new(),
+            external: vec!["phi'".into()],
+            ..written.clone()
+        };
+        let a = rows(&written, None).unwrap();
+        let b = rows(&external, Some(&mut |t, _, u| u[0] = (2.0 * t).cos())).unwrap();
+        assert_eq!(a.len(), 11);
+        // The same trajectory, to the rounding of differently arranged
+        // arithmetic (the written law is folded into the right-hand side).
+        for (ra, rb) in a.iter().zip(&b) {
+            for (x, y) in ra.iter().zip(rb) {
+                assert!((x - y).abs() <= 1e-9 * (1.0 + x.abs()), "{ra:?} {rb:?}");
+            }
+        }
+        // A law that is not finite is refused, naming the drive.
+        let e = rows(
+            &external,
+            Some(&mut |t, _, u| u[0] = if t > 0.5 { f64::NAN } else { 0.0 }),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&e, Error::Run(m) if m.contains("input `phi'` gave NaN")),
+            "{e}"
+        );
+        let bad = Request {
+            external: vec!["theta'".into()],
+            ..external.clone()
+        };
+        let e = rows(&bad, Some(&mut |_, _, _| {})).unwrap_err();
+        assert!(e.to_string().contains("not a shape coordinate"), "{e}");
     }
 
     #[test]
