@@ -112,6 +112,9 @@ pub struct Outcome {
     /// Group velocities not given that the constraints leave free: they
     /// started at zero (`name'`).
     pub free: Vec<String>,
+    /// The reduced state of the model as simulated, in order (an external
+    /// law sees it so).
+    pub state: Vec<String>,
 }
 
 /// One drive given by `--input` (with its law) or by the caller's law
@@ -541,6 +544,7 @@ pub fn simulate_rows(
         zero_inputs,
         solved,
         free,
+        state: info.state.clone(),
     })
 }
 

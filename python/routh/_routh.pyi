@@ -1,0 +1,59 @@
+"""Type stubs of the native module `routh._routh` (PyO3). Use the package
+`routh`; these are its building blocks."""
+
+from os import PathLike
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+class Model:
+    @property
+    def name(self) -> str: ...
+    @property
+    def group(self) -> str: ...
+    @property
+    def group_coordinates(self) -> List[str]: ...
+    @property
+    def shape(self) -> List[str]: ...
+    @property
+    def coordinates(self) -> List[str]: ...
+    @property
+    def parameters(self) -> List[Tuple[str, float]]: ...
+    @property
+    def outputs(self) -> List[str]: ...
+    @property
+    def state(self) -> List[str]: ...
+    @property
+    def inputs(self) -> List[str]: ...
+    @property
+    def case(self) -> str: ...
+    @property
+    def path(self) -> str: ...
+    def derive_json(self, full: bool = False, at: Sequence[Tuple[str, float]] = ...) -> str: ...
+    def simulate(
+        self,
+        t_end: float,
+        samples: int,
+        init: Sequence[str],
+        inputs: Sequence[str],
+        external: Sequence[str],
+        laws: Sequence[Tuple[Callable[..., float], bool]],
+        solver: str,
+        rtol: float,
+        atol: float,
+        step: Optional[float],
+    ) -> Tuple[List[str], npt.NDArray[np.float64], List[str], Dict[str, Any]]: ...
+    def rhs(
+        self,
+        t: npt.NDArray[np.float64],
+        x: npt.NDArray[np.float64],
+        u: npt.NDArray[np.float64],
+    ) -> npt.NDArray[np.float64]: ...
+    def connection(self, r: npt.NDArray[np.float64], kind: Optional[str] = None) -> npt.NDArray[np.float64]: ...
+    def curvature(
+        self, r: npt.NDArray[np.float64], i: int, j: int, kind: Optional[str] = None
+    ) -> npt.NDArray[np.float64]: ...
+
+def load(path: Union[str, PathLike[str]], params: Sequence[Tuple[str, float]] = ...) -> Model: ...
+def sympy_text(expr: str) -> str: ...
