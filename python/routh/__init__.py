@@ -76,7 +76,7 @@ def sympy_text(expr: str) -> str:
 
 def to_sympy(expr: str) -> Any:
     """An expression in routh's syntax as a SymPy expression (exactly:
-    rationals stay rational). Needs SymPy."""
+    rationals stay rational)."""
     import sympy
 
     return sympy.sympify(_routh.sympy_text(expr))

@@ -168,6 +168,14 @@ fn from_pest(file: SourceId, src: &str, e: pest::error::Error<Rule>, model: bool
             names.extend(tokens);
             names.sort_unstable();
             names.dedup();
+            // A token that a rule's name already offers (`=` in "`=` or
+            // `+=`") is not a second alternative.
+            let offered: Vec<String> = names.clone();
+            names.retain(|n| {
+                !offered.iter().any(|o| {
+                    o != n && (o.starts_with(&format!("{n} or ")) || o.ends_with(&format!(" or {n}")))
+                })
+            });
         }
     }
     let statement = names.iter().any(|n| n == "a statement");
