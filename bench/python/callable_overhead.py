@@ -6,7 +6,8 @@ written as an expression (compiled into the right-hand side).
 
 The same run (Chaplygin beanie, phi' = cos(2t), DOPRI5, t = 0..200) three
 ways; the overhead per call is the extra time over the right-hand side
-evaluations of the run. Best of five of each, measured in one process.
+evaluations of the run. Best of fifteen of each, measured in one process
+(the machine is shared: single runs vary by 2x).
 """
 
 import pathlib
@@ -26,17 +27,21 @@ laws = {
 }
 
 
-def best(law, repeats=5):
+def best(law, t_end=200.0, repeats=15):
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
-        run = m.simulate(t_end=200.0, samples=201, inputs={"phi'": law}, init={"x'": 1.0})
+        run = m.simulate(t_end=t_end, samples=201, inputs={"phi'": law}, init={"x'": 1.0})
         times.append(time.perf_counter() - start)
     return min(times), run.stats["rhs_evals"]
 
 
+# Every run first checks and compiles the model with its inputs: the fixed
+# cost, measured on a run of a few steps.
+fixed, few = best(laws["expression"], t_end=1e-3)
 base, evals = best(laws["expression"])
-print(f"expression law: {base * 1e3:.1f} ms, {evals} right-hand sides ({base / evals * 1e9:.0f} ns each, all included)")
+print(f"fixed cost (check, reduce, compile the tapes): {fixed * 1e3:.1f} ms ({few} right-hand sides)")
+print(f"expression law: {base * 1e3:.1f} ms, {evals} right-hand sides: {(base - fixed) / (evals - few) * 1e9:.0f} ns each, integration included")
 for name in ("f(t)", "f(t, x)"):
     t, n = best(laws[name])
     print(f"{name:>8}: {t * 1e3:.1f} ms, {n} right-hand sides: {(t - base) / n * 1e6:.2f} µs more per call")

@@ -301,7 +301,7 @@ class Model:
         expressions in ``t``, the coordinates, velocities and parameters
         (checked like a model file's laws), numbers, or Python callables
         ``f(t)`` or ``f(t, x)`` returning a float, called at every
-        right-hand side evaluation (about a microsecond each; see
+        right-hand side evaluation (0.4 to 1 µs each; see
         ``docs/python.md``). ``x`` is the reduced state of the model as
         simulated, a NumPy array laid out as ``Run.state``: that is
         :attr:`state`, except that an input which drives a coordinate in
