@@ -173,7 +173,8 @@ fn from_pest(file: SourceId, src: &str, e: pest::error::Error<Rule>, model: bool
             let offered: Vec<String> = names.clone();
             names.retain(|n| {
                 !offered.iter().any(|o| {
-                    o != n && (o.starts_with(&format!("{n} or ")) || o.ends_with(&format!(" or {n}")))
+                    o != n
+                        && (o.starts_with(&format!("{n} or ")) || o.ends_with(&format!(" or {n}")))
                 })
             });
         }
