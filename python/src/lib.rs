@@ -158,11 +158,13 @@ impl Model {
     /// The interpreted model (compiled on first use) passed to `f`.
     fn with_sys<T>(&self, f: impl FnOnce(&Interpreted) -> PyResult<T>) -> PyResult<T> {
         if self.interpreted.borrow().is_none() {
-            let sys = Interpreted::new(&self.model).map_err(|e| match e {
-                routh_compiler::interpret::InterpretError::Model(m) => ModelError::new_err(m),
-                e => RouthError::new_err(e.to_string()),
-            });
-            *self.interpreted.borrow_mut() = Some(sys?);
+            // Compiled here rather than by `Interpreted::new`, so that a
+            // refused reduction keeps its diagnostics' places.
+            let c = compile::compile_model(self.model.clone(), &compile::Options::default())
+                .map_err(|e| Python::attach(|py| compile_error(py, e)))?;
+            let sys =
+                Interpreted::from_compiled(&c).map_err(|e| RouthError::new_err(e.to_string()))?;
+            *self.interpreted.borrow_mut() = Some(sys);
         }
         let guard = self.interpreted.borrow();
         match guard.as_ref() {
@@ -308,6 +310,8 @@ impl Model {
         if laws.len() != external.len() {
             return Err(SettingError::new_err("one law per external input"));
         }
+        // A model that cannot be reduced is the file's fault, with its place.
+        self.with_sys(|_| Ok(()))?;
         let method = command::method(solver, step, t_end).map_err(SettingError::new_err)?;
         let request = command::Request {
             params: self

@@ -4,7 +4,6 @@ models, and the generated code's values (`generated/examples/values.rs`)."""
 import csv
 import io
 import json
-import os
 import pathlib
 import subprocess
 
@@ -13,7 +12,6 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 MODELS = sorted((ROOT / "models").glob("*.model")) + sorted((ROOT / "models" / "classic").glob("*.model"))
-TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
 
 
 def model_id(path: pathlib.Path) -> str:
@@ -21,8 +19,7 @@ def model_id(path: pathlib.Path) -> str:
 
 
 def cargo(*args: str) -> str:
-    """Runs cargo in the workspace (incremental: the test command has
-    built everything it needs) and returns its standard output."""
+    """Runs cargo in the workspace and returns its standard output."""
     done = subprocess.run(["cargo", *args], cwd=ROOT, capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"cargo {' '.join(args)} failed:\n{done.stderr}")
@@ -30,14 +27,35 @@ def cargo(*args: str) -> str:
 
 
 @pytest.fixture(scope="session")
-def cli():
+def executables():
+    """The test build's executables by target name: what the README's test
+    command builds (`cargo test --workspace`, which also builds examples),
+    so after it this is a no-op. The same features as the tests, so nothing
+    is rebuilt for another feature set; the paths come from cargo itself,
+    never a stale install."""
+    out = cargo("test", "--workspace", "--no-run", "--message-format=json", "-q")
+    found = {}
+    for line in out.splitlines():
+        try:
+            message = json.loads(line)
+        except ValueError:
+            continue
+        target = message.get("target", {})
+        if message.get("reason") == "compiler-artifact" and message.get("executable"):
+            kinds = target.get("kind", [])
+            if "bin" in kinds or "example" in kinds:
+                found[target["name"]] = message["executable"]
+    return found
+
+
+@pytest.fixture(scope="session")
+def cli(executables):
     """A function running the `routh` command line: (status, stdout,
-    stderr). Built from this checkout, never a stale install."""
-    cargo("build", "-q", "-p", "routh-cli")
-    exe = TARGET / "debug" / "routh"
+    stderr)."""
+    exe = executables["routh"]
 
     def run(*args: str, check: bool = True):
-        done = subprocess.run([str(exe), *map(str, args)], cwd=ROOT, capture_output=True, text=True)
+        done = subprocess.run([exe, *map(str, args)], cwd=ROOT, capture_output=True, text=True)
         if check and done.returncode != 0:
             raise AssertionError(f"routh {' '.join(map(str, args))} failed ({done.returncode}):\n{done.stderr}")
         return done.returncode, done.stdout, done.stderr
@@ -51,7 +69,8 @@ def read_csv(text: str):
 
 
 @pytest.fixture(scope="session")
-def generated_values():
+def generated_values(executables):
     """The generated code's right-hand sides, connections and curvatures
     at pseudo-random points (seed 7, 5 points per model)."""
-    return json.loads(cargo("run", "-q", "-p", "generated", "--example", "values", "--", "7", "5"))
+    done = subprocess.run([executables["values"], "7", "5"], cwd=ROOT, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout)

@@ -34,9 +34,10 @@ def test_a_reduction_refusal_points_at_the_statement(tmp_path):
         "lagrangian = m*(x'^2 + y'^2 + theta'^2 + phi'^2)/2 - m*x\n"
     )
     m = routh.load(bad)
-    with pytest.raises(routh.ModelError) as caught:
-        m.derive()
-    assert caught.value.line == 5, str(caught.value)
+    for use in (m.derive, m.simulate, lambda: m.state):
+        with pytest.raises(routh.ModelError) as caught:
+            use()
+        assert caught.value.line == 5, str(caught.value)
 
 
 def test_an_unknown_parameter_is_a_setting_error():

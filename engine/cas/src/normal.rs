@@ -1677,9 +1677,22 @@ impl Cas {
         let bud = self.budget.clone();
         let out = match self.arena.node(e).clone() {
             Node::Add(xs) => {
-                let mut acc = (Poly::zero(), Poly::one());
+                // The numerators over each denominator are gathered and
+                // merged once: adding them one at a time copied the growing
+                // sum at every term (quadratic in a long sum's terms, most
+                // of a centre-of-mass chain's derivation). The groups then
+                // combine in order of first appearance, as the terms did.
+                let mut groups: Vec<(Poly, Vec<(Mono, Q)>)> = Vec::new();
                 for x in xs.iter() {
                     let (n, d) = self.fraction_rec(*x, memo)?;
+                    match groups.iter_mut().find(|(g, _)| *g == d) {
+                        Some((_, terms)) => terms.extend(n.terms().iter().cloned()),
+                        None => groups.push((d, n.terms().to_vec())),
+                    }
+                }
+                let mut acc = (Poly::zero(), Poly::one());
+                for (d, terms) in groups {
+                    let n = Poly::from_terms(terms);
                     if d == acc.1 {
                         acc.0 = acc.0.add(&n);
                         continue;
