@@ -156,3 +156,43 @@ def test_the_reserved_names_cover_the_installed_sympy():
     ours = {n for n in set(sympy.__all__) | set(dir(builtins)) | set(keyword.kwlist) if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", n)}
     missing = sorted(ours - listed)
     assert not missing, f"names SymPy {sympy.__version__} owns that sympy_names.txt lacks: {missing}"
+
+
+@pytest.mark.parametrize("path", MODELS, ids=model_id)
+def test_the_cli_sympy_script_defines_the_report(path, cli):
+    """`routh derive --format sympy` runs as Python and defines every
+    object as `m.sympy` gives it."""
+    _, out, _ = cli("derive", path, "--format", "sympy")
+    scope = {}
+    exec(compile(out, f"{path.stem}.py", "exec"), scope)
+    m = routh.load(path)
+    doc = m.derive()
+    rng = np.random.default_rng(5)
+    for name in list(doc["objects"]) + ["rhs"]:
+        ours = scope[name]
+        if doc["objects"].get(name, doc["equations"].get(name)) is None:
+            assert ours is None, name
+            continue
+        theirs = m.sympy(name)
+        pairs = sympy_leaves(ours, theirs)
+        for a, b in pairs:
+            free = sorted((sympy.sympify(a) - sympy.sympify(b)).free_symbols, key=str)
+            point = {s: rng.uniform(0.2, 0.9) for s in free}
+            difference = sympy.sympify(a - b).subs(point)
+            assert abs(complex(difference)) < 1e-9, (name, a, b)
+    assert scope["model"] == m.name and scope["shape_coordinates"] == m.shape
+
+
+def sympy_leaves(a, b):
+    """Pairs of corresponding expressions of two report values."""
+    if isinstance(a, dict):
+        assert set(a) == set(b)
+        return [p for k in a for p in sympy_leaves(a[k], b[k])]
+    if isinstance(a, list):
+        return [p for x, y in zip(a, b) for p in sympy_leaves(x, y)]
+    if isinstance(a, sympy.MatrixBase):
+        assert a.shape == b.shape
+        return list(zip(list(a), list(b)))
+    if isinstance(a, (bool, int, float)) or a is None:
+        return []
+    return [(a, b)]

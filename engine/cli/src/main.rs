@@ -60,7 +60,8 @@ enum Command {
         /// many random states.
         #[arg(long, value_name = "STATES")]
         verify: Option<usize>,
-        /// Output format: a readable report, a LaTeX fragment, or JSON.
+        /// Output format: a readable report, a LaTeX fragment, JSON, or a
+        /// Python script of SymPy objects.
         #[arg(long, value_enum, default_value_t = ReportFormat::Text)]
         format: ReportFormat,
         /// Derive every connection in closed form, however large (by
@@ -349,6 +350,8 @@ enum ReportFormat {
     Latex,
     /// Machine-readable JSON.
     Json,
+    /// A Python script of SymPy objects, one variable per object.
+    Sympy,
 }
 
 /// How expressions are printed.
@@ -547,6 +550,16 @@ fn run(cli: Cli) -> Result<String, Failure> {
                     }
                 }
                 ReportFormat::Json => routh_compiler::mechanics::report::json(&m, &red),
+                ReportFormat::Sympy => {
+                    let t = routh_compiler::mechanics::report::sympy(&m, &red);
+                    match &evaluated {
+                        Some(values) => format!(
+                            "# at {}\n{t}",
+                            routh_compiler::mechanics::report::at_text(values)
+                        ),
+                        None => t,
+                    }
+                }
             };
             if let Some(states) = verify {
                 let v = routh_compiler::mechanics::verify::verify(&m, &mut red, states, 1)

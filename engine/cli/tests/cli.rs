@@ -195,6 +195,42 @@ fn derive_reports_in_three_formats_and_verifies() {
 }
 
 #[test]
+fn derive_prints_a_sympy_script() {
+    let (code, out, err) = routh(&["derive", &model("chaplygin_beanie"), "--format", "sympy"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.starts_with("# The reduction of `chaplygin_beanie`"),
+        "{out}"
+    );
+    assert!(out.contains("from sympy import Matrix, sympify"), "{out}");
+    assert!(
+        out.contains(r#"locked_inertia = Matrix(sympify([["m", "0", "0"], ["0", "m", "l*m"], ["0", "l*m", "J_B + J_J + l**2*m"]]))"#),
+        "{out}"
+    );
+    assert!(out.contains("viscosity_tensor = None"), "{out}");
+    assert!(
+        out.contains(r#"state = ["x", "y", "theta", "p_1", "p_2", "phi"]"#),
+        "{out}"
+    );
+    assert!(
+        out.contains("reduced_lagrangian = sympify(\"(J_B*phi_d**2"),
+        "{out}"
+    );
+    // The swimmer's `beta` is SymPy's beta function unless spelled as a symbol.
+    let (code, out, _) = routh(&[
+        "derive",
+        &model("three_link_swimmer"),
+        "--format",
+        "sympy",
+        "--at",
+        "phi=0.3",
+    ]);
+    assert_eq!(code, 0);
+    assert!(out.starts_with("# at phi = 0.3"), "{out}");
+    assert!(out.contains("Symbol('beta')"), "{out}");
+}
+
+#[test]
 fn derive_refuses_a_model_that_is_not_invariant() {
     let dir = std::env::temp_dir().join(format!("routh-cli-inv-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

@@ -662,6 +662,163 @@ fn jmatrix(red: &Reduction, m: Option<&Matrix>) -> Json {
 /// The machine-readable report, `schema_version` first (its layout is
 /// `docs/schema/derive.schema.json`).
 pub fn json(model: &Model, red: &Reduction) -> String {
+    json_tree(model, red).render()
+}
+
+/// The report as a Python script of SymPy objects (`routh derive --format
+/// sympy`): one variable per key of the JSON document (`locked_inertia`,
+/// `mechanical_connection`, …, `rhs`), matrices as `sympy.Matrix`,
+/// expressions parsed by `sympify` from [`Cas::to_sympy`]'s spelling, so
+/// they are exact (rationals stay rational) and need no symbol
+/// declarations.
+///
+/// [`Cas::to_sympy`]: crate::cas::Arena::to_sympy
+pub fn sympy(model: &Model, red: &Reduction) -> String {
+    let Json::Obj(top) = json_tree(model, red) else {
+        unreachable!("a document is an object")
+    };
+    let mut out = format!(
+        "# The reduction of `{}` (routh derive --format sympy), as SymPy objects.\n\
+         # Velocities are spelled phi_d, phi_dd; names SymPy owns are Symbol('beta').\n\
+         from sympy import Matrix, sympify\n\n",
+        model.name
+    );
+    for (key, value) in top {
+        match (key.as_str(), value) {
+            ("schema_version", _) => {}
+            ("objects", Json::Obj(objects)) => {
+                for (name, v) in objects {
+                    let _ = writeln!(out, "{name} = {}", py_expr(&v));
+                }
+            }
+            ("equations", Json::Obj(fields)) => {
+                for (name, v) in fields {
+                    let text = match name.as_str() {
+                        "rhs" => py_expr(&v),
+                        _ => py_plain(&v),
+                    };
+                    let _ = writeln!(out, "{name} = {text}");
+                }
+            }
+            ("implicit", Json::Arr(blocks)) => {
+                let items: Vec<String> = blocks
+                    .iter()
+                    .map(|b| match b {
+                        Json::Obj(kv) => {
+                            let fields: Vec<String> = kv
+                                .iter()
+                                .map(|(k, v)| {
+                                    let text = match k.as_str() {
+                                        "name" | "equation" => py_plain(v),
+                                        _ => py_expr(v),
+                                    };
+                                    format!("{}: {text}", py_plain(&Json::Str(k.clone())))
+                                })
+                                .collect();
+                            format!("{{{}}}", fields.join(", "))
+                        }
+                        other => py_plain(other),
+                    })
+                    .collect();
+                let _ = writeln!(out, "implicit = [{}]", items.join(", "));
+            }
+            (name, v) => {
+                let _ = writeln!(out, "{name} = {}", py_plain(&v));
+            }
+        }
+    }
+    out
+}
+
+/// A JSON value as a Python literal (strings as strings).
+fn py_plain(v: &Json) -> String {
+    match v {
+        Json::Null => "None".into(),
+        Json::Bool(b) => if *b { "True" } else { "False" }.into(),
+        // Whole numbers as integers (as the JSON writes them), others in
+        // full precision.
+        Json::Num(x) if x.is_finite() && x.fract() == 0.0 && x.abs() < 1e15 => {
+            format!("{}", *x as i64)
+        }
+        Json::Num(x) if x.is_finite() => format!("{x:?}"),
+        Json::Num(_) => "None".into(),
+        Json::Str(s) => {
+            let mut q = String::from('"');
+            for c in s.chars() {
+                match c {
+                    '"' => q.push_str("\\\""),
+                    '\\' => q.push_str("\\\\"),
+                    '\n' => q.push_str("\\n"),
+                    c => q.push(c),
+                }
+            }
+            q.push('"');
+            q
+        }
+        Json::Arr(xs) => format!(
+            "[{}]",
+            xs.iter().map(py_plain).collect::<Vec<_>>().join(", ")
+        ),
+        Json::Obj(kv) => {
+            let items: Vec<String> = kv
+                .iter()
+                .map(|(k, v)| format!("{}: {}", py_plain(&Json::Str(k.clone())), py_plain(v)))
+                .collect();
+            format!("{{{}}}", items.join(", "))
+        }
+    }
+}
+
+/// A JSON value of the report as Python building SymPy objects: strings
+/// are expressions, arrays of them matrices (an array of scalars a
+/// column).
+fn py_expr(v: &Json) -> String {
+    let scalar = |x: &Json| matches!(x, Json::Str(_) | Json::Num(_));
+    let literal = |x: &Json| match x {
+        Json::Str(s) => py_plain(&Json::Str(crate::cas::print::sympy_text(s))),
+        other => py_plain(other),
+    };
+    match v {
+        Json::Str(_) => format!("sympify({})", literal(v)),
+        Json::Arr(rows)
+            if !rows.is_empty()
+                && rows.iter().all(
+                    |r| matches!(r, Json::Arr(xs) if !xs.is_empty() && xs.iter().all(scalar)),
+                ) =>
+        {
+            let rows: Vec<String> = rows
+                .iter()
+                .map(|r| match r {
+                    Json::Arr(xs) => format!(
+                        "[{}]",
+                        xs.iter().map(literal).collect::<Vec<_>>().join(", ")
+                    ),
+                    _ => unreachable!("checked above"),
+                })
+                .collect();
+            format!("Matrix(sympify([{}]))", rows.join(", "))
+        }
+        Json::Arr(xs) if !xs.is_empty() && xs.iter().all(scalar) => format!(
+            "Matrix(sympify([{}]))",
+            xs.iter().map(literal).collect::<Vec<_>>().join(", ")
+        ),
+        Json::Arr(xs) => format!(
+            "[{}]",
+            xs.iter().map(py_expr).collect::<Vec<_>>().join(", ")
+        ),
+        Json::Obj(kv) => {
+            let items: Vec<String> = kv
+                .iter()
+                .map(|(k, v)| format!("{}: {}", py_plain(&Json::Str(k.clone())), py_expr(v)))
+                .collect();
+            format!("{{{}}}", items.join(", "))
+        }
+        other => py_plain(other),
+    }
+}
+
+/// The JSON document as a tree.
+fn json_tree(model: &Model, red: &Reduction) -> Json {
     let verdict = |v: Option<bool>| v.map_or(Json::Null, Json::Bool);
     let curvature = Json::Obj(
         red.curvature
@@ -820,7 +977,7 @@ pub fn json(model: &Model, red: &Reduction) -> String {
         ]),
     ));
     top.extend(fields);
-    Json::Obj(top).render()
+    Json::Obj(top)
 }
 
 fn latex_escape(s: &str) -> String {
