@@ -528,6 +528,14 @@ fn run(cli: Cli) -> Result<String, Failure> {
                         .map_err(|e| Failure::Usage(format!("error: --at: {e}")))?,
                 ),
             };
+            // The point evaluated at, as a comment line of the format.
+            let at_comment = |mark: &str, t: String| match &evaluated {
+                Some(values) => format!(
+                    "{mark} at {}\n{t}",
+                    routh_compiler::mechanics::report::at_text(values)
+                ),
+                None => t,
+            };
             let mut out = match format {
                 ReportFormat::Text => {
                     let mut t = routh_compiler::mechanics::report::text(&m, &red);
@@ -540,25 +548,11 @@ fn run(cli: Cli) -> Result<String, Failure> {
                     t
                 }
                 ReportFormat::Latex => {
-                    let t = routh_compiler::mechanics::report::latex(&m, &red);
-                    match &evaluated {
-                        Some(values) => format!(
-                            "% at {}\n{t}",
-                            routh_compiler::mechanics::report::at_text(values)
-                        ),
-                        None => t,
-                    }
+                    at_comment("%", routh_compiler::mechanics::report::latex(&m, &red))
                 }
                 ReportFormat::Json => routh_compiler::mechanics::report::json(&m, &red),
                 ReportFormat::Sympy => {
-                    let t = routh_compiler::mechanics::report::sympy(&m, &red);
-                    match &evaluated {
-                        Some(values) => format!(
-                            "# at {}\n{t}",
-                            routh_compiler::mechanics::report::at_text(values)
-                        ),
-                        None => t,
-                    }
+                    at_comment("#", routh_compiler::mechanics::report::sympy(&m, &red))
                 }
             };
             if let Some(states) = verify {

@@ -759,14 +759,17 @@ fn py_plain(v: &Json) -> String {
             "[{}]",
             xs.iter().map(py_plain).collect::<Vec<_>>().join(", ")
         ),
-        Json::Obj(kv) => {
-            let items: Vec<String> = kv
-                .iter()
-                .map(|(k, v)| format!("{}: {}", py_plain(&Json::Str(k.clone())), py_plain(v)))
-                .collect();
-            format!("{{{}}}", items.join(", "))
-        }
+        Json::Obj(kv) => py_dict(kv, py_plain),
     }
+}
+
+/// A JSON object as a Python `dict`, each value written by `value`.
+fn py_dict(kv: &[(String, Json)], value: fn(&Json) -> String) -> String {
+    let items: Vec<String> = kv
+        .iter()
+        .map(|(k, v)| format!("{}: {}", py_plain(&Json::Str(k.clone())), value(v)))
+        .collect();
+    format!("{{{}}}", items.join(", "))
 }
 
 /// A JSON value of the report as Python building SymPy objects: strings
@@ -806,13 +809,7 @@ fn py_expr(v: &Json) -> String {
             "[{}]",
             xs.iter().map(py_expr).collect::<Vec<_>>().join(", ")
         ),
-        Json::Obj(kv) => {
-            let items: Vec<String> = kv
-                .iter()
-                .map(|(k, v)| format!("{}: {}", py_plain(&Json::Str(k.clone())), py_expr(v)))
-                .collect();
-            format!("{{{}}}", items.join(", "))
-        }
+        Json::Obj(kv) => py_dict(kv, py_expr),
         other => py_plain(other),
     }
 }
