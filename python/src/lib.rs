@@ -64,36 +64,10 @@ fn error(kind: Kind, message: impl Into<String>) -> PyErr {
     })
 }
 
-struct RouthError;
-struct ModelError;
-struct SettingError;
-struct SimulationError;
-
-impl RouthError {
-    fn new_err(m: impl Into<String>) -> PyErr {
-        error(Kind::Routh, m)
-    }
-}
-impl ModelError {
-    fn new_err(m: impl Into<String>) -> PyErr {
-        error(Kind::Model, m)
-    }
-}
-impl SettingError {
-    fn new_err(m: impl Into<String>) -> PyErr {
-        error(Kind::Setting, m)
-    }
-}
-impl SimulationError {
-    fn new_err(m: impl Into<String>) -> PyErr {
-        error(Kind::Simulation, m)
-    }
-}
-
 /// The Python error of a model file's diagnostics, with the place of the
 /// first one that has a place.
 fn model_error(py: Python<'_>, d: &Diagnostics) -> PyErr {
-    let err = ModelError::new_err(d.to_string());
+    let err = error(Kind::Model, d.to_string());
     let place = d.items.iter().find_map(|i| i.span).map(|s| {
         let (line, column) = d.sources.line_col(s.file, s.start as usize);
         (line, column, d.sources.get(s.file).name.clone())
@@ -113,7 +87,7 @@ fn model_error(py: Python<'_>, d: &Diagnostics) -> PyErr {
 fn compile_error(py: Python<'_>, e: CompileError) -> PyErr {
     match e {
         CompileError::Model(d) => model_error(py, &d),
-        e => RouthError::new_err(e.to_string()),
+        e => error(Kind::Routh, e.to_string()),
     }
 }
 
@@ -128,9 +102,9 @@ fn command_error(e: command::Error) -> PyErr {
             .replace("--param", "params")
     };
     match e {
-        command::Error::Setting(m) => SettingError::new_err(python(&m)),
-        command::Error::Model(m) => ModelError::new_err(m),
-        command::Error::Run(m) => SimulationError::new_err(python(&m)),
+        command::Error::Setting(m) => error(Kind::Setting, python(&m)),
+        command::Error::Model(m) => error(Kind::Model, m),
+        command::Error::Run(m) => error(Kind::Simulation, python(&m)),
     }
 }
 
@@ -149,7 +123,9 @@ type Simulated<'py> = (
 struct Model {
     path: PathBuf,
     model: Checked,
-    /// Parameter values given to `load`, in the order given.
+    /// Parameter values given to `load`, in the order given: `simulate`
+    /// passes these alone, so that defaults written in terms of other
+    /// parameters follow them as on the command line.
     params: Vec<(String, f64)>,
     interpreted: RefCell<Option<Interpreted>>,
 }
@@ -163,13 +139,13 @@ impl Model {
             let c = compile::compile_model(self.model.clone(), &compile::Options::default())
                 .map_err(|e| Python::attach(|py| compile_error(py, e)))?;
             let sys =
-                Interpreted::from_compiled(&c).map_err(|e| RouthError::new_err(e.to_string()))?;
+                Interpreted::from_compiled(&c).map_err(|e| error(Kind::Routh, e.to_string()))?;
             *self.interpreted.borrow_mut() = Some(sys);
         }
         let guard = self.interpreted.borrow();
         match guard.as_ref() {
             Some(sys) => f(sys),
-            None => Err(RouthError::new_err("the model could not be interpreted")),
+            None => Err(error(Kind::Routh, "the model could not be interpreted")),
         }
     }
 
@@ -181,19 +157,22 @@ impl Model {
 /// The connection named `kind`, or the model's governing one.
 fn which_connection<R: Reduced>(sys: &R, kind: Option<&str>) -> PyResult<Connection> {
     let which = kind
-        .map(|k| k.parse::<Connection>().map_err(SettingError::new_err))
+        .map(|k| k.parse::<Connection>().map_err(|m| error(Kind::Setting, m)))
         .transpose()?;
-    curvature::choose_connection(sys, which).map_err(|e| SettingError::new_err(e.to_string()))
+    curvature::choose_connection(sys, which).map_err(|e| error(Kind::Setting, e.to_string()))
 }
 
 fn check_width(what: &str, got: usize, want: usize, names: &[String]) -> PyResult<()> {
     if got == want {
         return Ok(());
     }
-    Err(SettingError::new_err(format!(
-        "{what} has {got} entries per row; the model's has {want} ({})",
-        names.join(", ")
-    )))
+    Err(error(
+        Kind::Setting,
+        format!(
+            "{what} has {got} entries per row; the model's has {want} ({})",
+            names.join(", ")
+        ),
+    ))
 }
 
 #[pymethods]
@@ -282,7 +261,7 @@ impl Model {
         let (m, mut red) = (c.model, c.reduction);
         if !at.is_empty() {
             red.evaluate_at(&m, &at)
-                .map_err(|e| SettingError::new_err(format!("at: {e}")))?;
+                .map_err(|e| error(Kind::Setting, format!("at: {e}")))?;
         }
         Ok(report::json(&m, &red))
     }
@@ -308,11 +287,11 @@ impl Model {
         step: Option<f64>,
     ) -> PyResult<Simulated<'py>> {
         if laws.len() != external.len() {
-            return Err(SettingError::new_err("one law per external input"));
+            return Err(error(Kind::Setting, "one law per external input"));
         }
         // A model that cannot be reduced is the file's fault, with its place.
         self.with_sys(|_| Ok(()))?;
-        let method = command::method(solver, step, t_end).map_err(SettingError::new_err)?;
+        let method = command::method(solver, step, t_end).map_err(|m| error(Kind::Setting, m))?;
         let request = command::Request {
             params: self
                 .params
@@ -404,7 +383,7 @@ impl Model {
         }
         let width = columns.len().max(1);
         let table = Array2::from_shape_vec((rows, width), values)
-            .map_err(|e| RouthError::new_err(e.to_string()))?;
+            .map_err(|e| error(Kind::Routh, e.to_string()))?;
         let stats = PyDict::new(py);
         let s = &outcome.run.stats;
         stats.set_item("steps", s.steps)?;
@@ -432,11 +411,10 @@ impl Model {
             check_width("u", u.ncols(), info.inputs.len(), &info.inputs)?;
             let k = x.nrows();
             if u.nrows() != k || t.len() != k {
-                return Err(SettingError::new_err(format!(
-                    "t, x and u give {}, {k} and {} points",
-                    t.len(),
-                    u.nrows()
-                )));
+                return Err(error(
+                    Kind::Setting,
+                    format!("t, x and u give {}, {k} and {} points", t.len(), u.nrows()),
+                ));
             }
             let mut out = Array2::zeros((k, info.state.len()));
             for i in 0..k {
@@ -470,7 +448,10 @@ impl Model {
             for (i, row) in r.rows().into_iter().enumerate() {
                 let point: Vec<f64> = row.iter().copied().collect();
                 let a = curvature::connection_at(sys, which, &point).ok_or_else(|| {
-                    SettingError::new_err(format!("the model has no {which} connection"))
+                    error(
+                        Kind::Setting,
+                        format!("the model has no {which} connection"),
+                    )
                 })?;
                 for p in 0..g {
                     for q in 0..point.len() {
@@ -497,10 +478,13 @@ impl Model {
         let n = self.shape_dim();
         check_width("r", r.ncols(), n, &self.model.shape_coords)?;
         if i >= n || j >= n || i == j {
-            return Err(SettingError::new_err(format!(
-                "pair ({i}, {j}): two different shape coordinates among 0..{n} ({})",
-                self.model.shape_coords.join(", ")
-            )));
+            return Err(error(
+                Kind::Setting,
+                format!(
+                    "pair ({i}, {j}): two different shape coordinates among 0..{n} ({})",
+                    self.model.shape_coords.join(", ")
+                ),
+            ));
         }
         self.with_sys(|sys| {
             let which = which_connection(sys, kind)?;
@@ -509,7 +493,10 @@ impl Model {
             for (k, row) in r.rows().into_iter().enumerate() {
                 let point: Vec<f64> = row.iter().copied().collect();
                 let da = curvature::curvature_at(sys, which, &point, i, j).ok_or_else(|| {
-                    SettingError::new_err(format!("the model has no {which} connection"))
+                    error(
+                        Kind::Setting,
+                        format!("the model has no {which} connection"),
+                    )
                 })?;
                 for (c, v) in da.into_iter().enumerate() {
                     out[(k, c)] = v;
@@ -527,19 +514,23 @@ fn load(py: Python<'_>, path: PathBuf, params: Vec<(String, f64)>) -> PyResult<M
     let mut model = compile::check(Source::File(&path)).map_err(|e| compile_error(py, e))?;
     for (name, value) in &params {
         if !value.is_finite() {
-            return Err(SettingError::new_err(format!(
-                "parameter `{name}` is {value}: parameters are finite numbers"
-            )));
+            return Err(error(
+                Kind::Setting,
+                format!("parameter `{name}` is {value}: parameters are finite numbers"),
+            ));
         }
         match model.params.iter_mut().find(|p| p.name == *name) {
             Some(p) => p.default = *value,
             None => {
                 let known: Vec<&str> = model.params.iter().map(|p| p.name.as_str()).collect();
-                return Err(SettingError::new_err(format!(
-                    "model `{}` has no parameter `{name}` (its parameters: {})",
-                    model.name,
-                    known.join(", ")
-                )));
+                return Err(error(
+                    Kind::Setting,
+                    format!(
+                        "model `{}` has no parameter `{name}` (its parameters: {})",
+                        model.name,
+                        known.join(", ")
+                    ),
+                ));
             }
         }
     }
