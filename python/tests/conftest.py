@@ -41,7 +41,9 @@ def executables():
         except ValueError:
             continue
         target = message.get("target", {})
-        if message.get("reason") == "compiler-artifact" and message.get("executable"):
+        # The program itself, not its unit-test harness (also a `bin`).
+        is_test = message.get("profile", {}).get("test", False)
+        if message.get("reason") == "compiler-artifact" and message.get("executable") and not is_test:
             kinds = target.get("kind", [])
             if "bin" in kinds or "example" in kinds:
                 found[target["name"]] = message["executable"]
