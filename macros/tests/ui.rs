@@ -21,6 +21,12 @@ use std::path::Path;
 
 #[test]
 fn derive_errors() {
+    // CI lints by compiling the workspace with clippy (`.ci/run`); the
+    // cases' expected output is rustc's alone.
+    std::env::remove_var("RUSTC_WORKSPACE_WRAPPER");
+    if default_target_dir() {
+        unoptimised_project();
+    }
     let t = trybuild::TestCases::new();
     t.compile_fail("tests/ui/*_fail.rs");
     if default_target_dir() {
@@ -31,6 +37,36 @@ fn derive_errors() {
              (its model paths are relative to target/tests/trybuild/routh-macros)"
         );
     }
+}
+
+/// trybuild's project builds the macro and the engine in a target directory
+/// of its own (`target/tests/trybuild`), with the workspace's profiles, only
+/// to see the cases fail: unoptimised, it builds in a fraction of the time
+/// (the optimised build took three and a half minutes of a fresh clone's
+/// CI). Cargo reads `.cargo/config.toml` from the project's parent
+/// directories, and a config's profiles override the manifest's.
+fn unoptimised_project() {
+    let Some(workspace) = Path::new(env!("CARGO_MANIFEST_DIR")).parent() else {
+        return;
+    };
+    let dir = workspace.join("target/tests/trybuild/.cargo");
+    let mut config = String::from(
+        "# Written by macros/tests/ui.rs: trybuild's project, unoptimised.\n\
+         [profile.dev]\nopt-level = 0\ndebug = false\n\
+         [profile.dev.build-override]\nopt-level = 0\ndebug = false\n\
+         [profile.dev.package.\"*\"]\nopt-level = 0\ndebug = false\n",
+    );
+    for member in [
+        "routh-cas",
+        "routh-runtime",
+        "routh-compiler",
+        "routh-analysis",
+    ] {
+        config.push_str(&format!("[profile.dev.package.{member}]\nopt-level = 0\n"));
+    }
+    // Best effort: without it the cases still run, optimised.
+    let _ = std::fs::create_dir_all(&dir)
+        .and_then(|()| std::fs::write(dir.join("config.toml"), config));
 }
 
 /// Whether this test binary was built in `<workspace>/target`, and that

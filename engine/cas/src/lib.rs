@@ -234,6 +234,51 @@ impl Cas {
         checked >= 3
     }
 
+    /// Whether `e` is, as written, a polynomial in `syms` over expressions
+    /// free of them: every occurrence of one of `syms` is reached through
+    /// sums, products and powers with a non-negative integer exponent only
+    /// (never inside a function, a denominator or a root). Structural, so
+    /// cheap; `false` does not mean that `e` is not a polynomial.
+    pub fn is_polynomial_in(&self, e: ExprId, syms: &[Symbol]) -> bool {
+        fn walk(
+            cas: &Cas,
+            id: ExprId,
+            syms: &[Symbol],
+            memo: &mut rustc_hash::FxHashMap<ExprId, (bool, bool)>,
+        ) -> (bool, bool) {
+            // (contains one of `syms`, is a polynomial in them)
+            if let Some(&r) = memo.get(&id) {
+                return r;
+            }
+            let r = match cas.arena.node(id) {
+                Node::Num(_) | Node::Pi => (false, true),
+                Node::Sym(s) => (syms.contains(s), true),
+                Node::Add(xs) | Node::Mul(xs) => {
+                    let xs = xs.clone();
+                    xs.iter().fold((false, true), |(c, p), &x| {
+                        let (cx, px) = walk(cas, x, syms, memo);
+                        (c || cx, p && px)
+                    })
+                }
+                Node::Pow(b, x) => {
+                    let (b, x) = (*b, *x);
+                    let (cb, pb) = walk(cas, b, syms, memo);
+                    let (cx, _) = walk(cas, x, syms, memo);
+                    let natural = matches!(cas.arena.node(x),
+                        Node::Num(q) if q.is_integer() && !q.is_negative());
+                    (cb || cx, !cx && (!cb || (pb && natural)))
+                }
+                Node::Func(_, a) => {
+                    let (c, _) = walk(cas, *a, syms, memo);
+                    (c, !c)
+                }
+            };
+            memo.insert(id, r);
+            r
+        }
+        walk(self, e, syms, &mut rustc_hash::FxHashMap::default()).1
+    }
+
     /// The symbols an expression depends on, sorted.
     pub fn free_symbols(&self, e: ExprId) -> Vec<Symbol> {
         let mut seen = rustc_hash::FxHashSet::default();

@@ -288,6 +288,9 @@ struct Ctx<'m> {
     r: Vec<Symbol>,
     /// Invariant expressions in body form (see [`Ctx::invariance`]).
     body: rustc_hash::FxHashMap<ExprId, ExprId>,
+    /// Invariant expressions that are quadratic in the velocities, by
+    /// parts (see [`Ctx::decompose`]).
+    quad: rustc_hash::FxHashMap<ExprId, Quadratic>,
     /// Closed or implicit connections.
     form: Form,
     /// The implicit objects defined so far.
@@ -318,8 +321,8 @@ impl Ctx<'_> {
     }
 
     /// `e` with the group velocities written through the body velocity,
-    /// `ġ = T(g) ξ`, in canonical form.
-    fn body_form(&mut self, e: ExprId) -> Result<ExprId, ReduceError> {
+    /// `ġ = T(g) ξ` (not normalised).
+    fn body_velocities(&mut self, e: ExprId) -> ExprId {
         let xs: Vec<ExprId> = self.xi.iter().map(|x| self.cas.symbol(x.clone())).collect();
         let gdot = self.group.reconstruct(&mut self.cas, &xs);
         let map: Vec<(ExprId, ExprId)> = self
@@ -329,7 +332,73 @@ impl Ctx<'_> {
             .zip(gdot)
             .map(|(c, g)| (self.cas.symbol(Symbol::new(c, 1)), g))
             .collect();
+        self.cas.subst(e, &map)
+    }
+
+    /// `e = ½ vᵀ H v + gᵀ v + e₀` in the body and shape velocities `v`,
+    /// each part in canonical form, when `e` is, as written, a polynomial
+    /// in them whose second derivatives are free of them; `None` otherwise.
+    ///
+    /// The parts are normalised one by one: normalising `e` as a whole
+    /// expands every product of its sums, and a centre-of-mass chain's
+    /// Rayleigh function, `Σ c (ω·q')²` with the chain's lengths in every
+    /// denominator, took most of its derivation so.
+    fn decompose(&mut self, e: ExprId) -> Result<Option<Quadratic>, ReduceError> {
+        let vars = self.vars();
+        if !self.cas.is_polynomial_in(e, &vars) {
+            return Ok(None);
+        }
+        let n = vars.len();
+        let grad: Vec<ExprId> = vars.iter().map(|v| self.cas.diff(e, v)).collect();
+        let mut h = Matrix::zeros(&mut self.cas, n, n);
+        for i in 0..n {
+            for j in i..n {
+                let d = self.cas.diff(grad[i], &vars[j]);
+                let s = self.simp(d)?;
+                if self.cas.free_symbols(s).iter().any(|x| vars.contains(x)) {
+                    return Ok(None);
+                }
+                h.set(i, j, s);
+                h.set(j, i, s);
+            }
+        }
+        let zero = self.cas.zero();
+        let at_rest: Vec<(ExprId, ExprId)> = vars.iter().map(|v| (self.sym(v), zero)).collect();
+        let mut linear = Vec::with_capacity(n);
+        for g in grad {
+            let g0 = self.cas.subst(g, &at_rest);
+            linear.push(self.simp(g0)?);
+        }
+        let e0 = self.cas.subst(e, &at_rest);
+        let rest = self.simp(e0)?;
+        Ok(Some(Quadratic { h, linear, rest }))
+    }
+
+    /// An invariant quadratic expression's parts at the identity
+    /// ([`Ctx::decompose`]; kept by [`Ctx::invariance`]).
+    fn parts_at_identity(&mut self, e: ExprId) -> Result<Option<Quadratic>, ReduceError> {
+        if let Some(q) = self.quad.get(&e) {
+            return Ok(Some(q.clone()));
+        }
+        let map = self.to_body.clone();
         let s = self.cas.subst(e, &map);
+        self.decompose(s)
+    }
+
+    /// `½ vᵀ H v + gᵀ v + e₀` in canonical form: the body form of the
+    /// expression `q` was taken from (equal functions, the same form).
+    fn assemble(&mut self, q: &Quadratic) -> Result<ExprId, ReduceError> {
+        let vars = self.vars();
+        let vs: Vec<ExprId> = vars.iter().map(|v| self.sym(v)).collect();
+        let half = self.cas.rational(1, 2);
+        let mut terms = vec![q.rest];
+        for i in 0..vs.len() {
+            terms.push(self.cas.mul2(q.linear[i], vs[i]));
+            for j in 0..vs.len() {
+                terms.push(self.cas.mul(&[half, q.h.get(i, j), vs[i], vs[j]]));
+            }
+        }
+        let s = self.cas.add(&terms);
         self.simp(s)
     }
 
@@ -338,20 +407,32 @@ impl Ctx<'_> {
     /// The body velocity is left-invariant and the action is transitive, so
     /// `e` is invariant exactly when, written through `ξ`, it no longer
     /// depends on the group coordinates; that form is then the reduced one.
+    /// A polynomial of degree two in the velocities (a Lagrangian, a
+    /// Rayleigh function, a constraint) is judged by its parts
+    /// ([`Ctx::decompose`]), which are then kept.
     fn invariance(
         &mut self,
         e: ExprId,
         what: &str,
         at: Vec<(crate::diag::Span, String)>,
     ) -> Result<(), ReduceError> {
-        let b = self.body_form(e)?;
-        let free = self.cas.free_symbols(b);
-        if !free
-            .iter()
-            .any(|s| self.group.coords.iter().any(|c| **c == *s.name))
-        {
-            self.body.insert(e, b);
-            return Ok(());
+        let raw = self.body_velocities(e);
+        let group_free = |cas: &Cas, group: &Group, x: ExprId| {
+            !cas.free_symbols(x)
+                .iter()
+                .any(|s| group.coords.iter().any(|c| **c == *s.name))
+        };
+        if let Some(q) = self.decompose(raw)? {
+            if q.parts().all(|x| group_free(&self.cas, &self.group, x)) {
+                self.quad.insert(e, q);
+                return Ok(());
+            }
+        } else {
+            let b = self.simp(raw)?;
+            if group_free(&self.cas, &self.group, b) {
+                self.body.insert(e, b);
+                return Ok(());
+            }
         }
         let map = self.group.action_map(&mut self.cas);
         let moved = self.cas.subst(e, &map);
@@ -394,16 +475,44 @@ impl Ctx<'_> {
         )
     }
 
-    /// The Hessian of `e` in `vars` and a check that `e` is a quadratic
-    /// form in them (no constant or linear part left over).
+    /// The Hessian `H` of the body form of `e` in the body and shape
+    /// velocities, its part `e₀` free of them, and the body form itself,
+    /// after checking that `e` is a quadratic form in them plus `e₀` (no
+    /// linear part).
     fn quadratic(
+        &mut self,
+        e: ExprId,
+        what: &str,
+        at: Vec<(crate::diag::Span, String)>,
+    ) -> Result<(Matrix, ExprId, ExprId), ReduceError> {
+        let vars = self.vars();
+        let Some(q) = self.parts_at_identity(e)? else {
+            return self.quadratic_whole(e, &vars, what, at);
+        };
+        let zero = self.cas.zero();
+        let linear = vars.iter().zip(&q.linear).filter(|&(_, &g)| g != zero);
+        if let Some((v, _)) = linear.min_by(|a, b| a.0.cmp(b.0)) {
+            return fail_at(
+                format!("{what} has a term linear in the velocity `{v}`"),
+                at,
+                Some(LINEAR_HINT),
+            );
+        }
+        let body = self.assemble(&q)?;
+        Ok((q.h, q.rest, body))
+    }
+
+    /// [`Ctx::quadratic`] for an expression that is not, as written, a
+    /// polynomial in the velocities: through its whole body form.
+    fn quadratic_whole(
         &mut self,
         e: ExprId,
         vars: &[Symbol],
         what: &str,
         at: Vec<(crate::diag::Span, String)>,
-    ) -> Result<(Matrix, ExprId), ReduceError> {
-        let h = Matrix::hessian(&mut self.cas, e, vars)?;
+    ) -> Result<(Matrix, ExprId, ExprId), ReduceError> {
+        let body = self.at_identity(e)?;
+        let h = Matrix::hessian(&mut self.cas, body, vars)?;
         for &x in h.entries() {
             let free = self.cas.free_symbols(x);
             if let Some(v) = free.iter().find(|s| vars.contains(s)) {
@@ -426,17 +535,39 @@ impl Ctx<'_> {
         let q = self.cas.add(&terms);
         let half = self.cas.rational(1, 2);
         let hq = self.cas.mul2(half, q);
-        let rest = self.cas.sub(e, hq);
+        let rest = self.cas.sub(body, hq);
         let rest = self.simp(rest)?;
         let free = self.cas.free_symbols(rest);
         if let Some(v) = free.iter().find(|s| vars.contains(s)) {
             return fail_at(
                 format!("{what} has a term linear in the velocity `{v}`"),
                 at,
-                Some("routh reduces kinetic energies ½ vᵀ M(r) v minus a shape potential; gyroscopic terms are not supported"),
+                Some(LINEAR_HINT),
             );
         }
-        Ok((h, rest))
+        Ok((h, rest, body))
+    }
+}
+
+const LINEAR_HINT: &str = "routh reduces kinetic energies ½ vᵀ M(r) v minus a shape potential; gyroscopic terms are not supported";
+
+/// An expression quadratic in the velocities `v`, by parts:
+/// `½ vᵀ h v + linearᵀ v + rest`, each in canonical form.
+#[derive(Clone)]
+struct Quadratic {
+    h: Matrix,
+    linear: Vec<ExprId>,
+    rest: ExprId,
+}
+
+impl Quadratic {
+    fn parts(&self) -> impl Iterator<Item = ExprId> + '_ {
+        self.h
+            .entries()
+            .iter()
+            .chain(&self.linear)
+            .copied()
+            .chain(std::iter::once(self.rest))
     }
 }
 
@@ -581,6 +712,7 @@ impl<'m> Ctx<'m> {
             rdot: model.shape_symbols(1),
             r: model.shape_symbols(0),
             body: Default::default(),
+            quad: Default::default(),
             form: Form::Auto,
             implicits: Implicits::default(),
         })
@@ -760,10 +892,9 @@ fn kinetic(
     red: &mut Reduction,
     l: ExprId,
 ) -> Result<InertiaInverse, ReduceError> {
-    let (model, n, m_dim, vars) = (cx.model, cx.group.dim(), cx.r.len(), cx.vars());
+    let (model, n, m_dim) = (cx.model, cx.group.dim(), cx.r.len());
     let (xi, rdot) = (cx.xi.clone(), cx.rdot.clone());
-    let lr = cx.at_identity(l)?;
-    let (h, rest) = cx.quadratic(lr, &vars, "the Lagrangian", cx.lagrangian_at())?;
+    let (h, rest, lr) = cx.quadratic(l, "the Lagrangian", cx.lagrangian_at())?;
     let i_loc = block(&h, 0..n, 0..n);
     let b = block(&h, 0..n, n..n + m_dim);
     let ms = block(&h, n..n + m_dim, n..n + m_dim);
@@ -877,9 +1008,8 @@ enum InertiaInverse {
 /// Rayleigh function, `V_loc`, `C`, `A_Stokes`, the Reynolds tensor and the
 /// body force (`A_Stokes` where `V_hess` is invertible).
 fn dissipation(cx: &mut Ctx<'_>, red: &mut Reduction, rf: ExprId) -> Result<(), ReduceError> {
-    let (n, m_dim, vars, xi) = (cx.group.dim(), cx.r.len(), cx.vars(), cx.xi.clone());
-    let rr = cx.at_identity(rf)?;
-    let (h, rest) = cx.quadratic(rr, &vars, "the Rayleigh function", cx.rayleigh_at())?;
+    let (n, m_dim, vars) = (cx.group.dim(), cx.r.len(), cx.vars());
+    let (h, rest, rr) = cx.quadratic(rf, "the Rayleigh function", cx.rayleigh_at())?;
     if !cx.is_zero(rest)? {
         let t = cx.cas.to_text(rest);
         return fail_at(
@@ -890,11 +1020,13 @@ fn dissipation(cx: &mut Ctx<'_>, red: &mut Reduction, rf: ExprId) -> Result<(), 
     }
     let vh = block(&h, 0..n, 0..n);
     let c = block(&h, 0..n, n..n + m_dim);
+    // F = −∂R/∂ξ = −(V_hess ξ + C ṙ): the Hessian's first rows.
+    let vs: Vec<ExprId> = vars.iter().map(|v| cx.cas.symbol(v.clone())).collect();
+    let hv = mat_vec(&mut cx.cas, &block(&h, 0..n, 0..vars.len()), &vs);
     let mut f = Vec::with_capacity(n);
-    for x in &xi {
-        let d = cx.cas.diff(rr, x);
-        let nd = cx.cas.neg(d);
-        f.push(cx.simp(nd)?);
+    for x in hv {
+        let nx = cx.cas.neg(x);
+        f.push(cx.simp(nx)?);
     }
     if cx.form.prefers_implicit(&cx.cas, &vh, &c) {
         if cx.definite_somewhere(&vh)? {
@@ -1009,8 +1141,17 @@ fn body_one_forms(
     let mut wr = Vec::with_capacity(k * m_dim);
     for (i, &c) in constraints.iter().enumerate() {
         let at = || vec![(cx.model.constraints[i].span, "this constraint".to_string())];
-        let cb = cx.at_identity(c)?;
-        let Some((coef, rest)) = cx.cas.linear_coefficients(cb, &vars)? else {
+        let zero = cx.cas.zero();
+        let parts = cx.parts_at_identity(c)?;
+        let split = match parts {
+            Some(q) if q.h.entries().iter().all(|&x| x == zero) => Some((q.linear, q.rest)),
+            Some(_) => None,
+            None => {
+                let cb = cx.at_identity(c)?;
+                cx.cas.linear_coefficients(cb, &vars)?
+            }
+        };
+        let Some((coef, rest)) = split else {
             return fail_at(
                 "a constraint is not linear in the body velocities",
                 at(),
