@@ -51,7 +51,7 @@ fn chains_agree_with_their_unreduced_equations() {
     for physics in PHYSICS {
         for n in 3..=max_links() {
             let mut bases = vec![Base::Link(n.div_ceil(2)), Base::Link(1)];
-            if n <= 3 || physics == Physics::Inertial {
+            if n <= 4 || physics == Physics::Inertial {
                 bases.push(Base::CentreOfMass);
             }
             for base in bases {

@@ -792,7 +792,10 @@ fn run(cli: Cli) -> Result<String, Failure> {
             let mut errors = Vec::new();
             for path in &models {
                 match routh_compiler::compile::check(Source::File(path)) {
-                    Ok(m) => checked.push(m),
+                    Ok(mut m) => match m.normalise_energies() {
+                        Ok(()) => checked.push(m),
+                        Err(e) => errors.push(format!("{}: {e}", m.file)),
+                    },
                     Err(e) => errors.push(e.to_string()),
                 }
             }

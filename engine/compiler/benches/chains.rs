@@ -5,14 +5,15 @@
 //! and the exponent `k` of a fit `t ≈ c nᵏ` over n ≥ 4.
 //!
 //! Run with `cargo bench -p routh-compiler --bench chains` (`-- 8` for
-//! n up to 8; default 10). `ROUTH_BENCH_RUNS` sets the runs per point
-//! (best of, default 3). A point that fails (the CAS's size budget) is
-//! printed as such, and the series stops there.
+//! n up to 8; default 10; `-- com` for the frame at the centre of mass,
+//! with the middle link's heading). `ROUTH_BENCH_RUNS` sets the runs per
+//! point (best of, default 3). A point that fails (the CAS's size budget)
+//! is printed as such, and the series stops there.
 
 use std::time::{Duration, Instant};
 
 use routh_compiler::compile::{compile, Goal, Options, Source};
-use routh_compiler::model::chain::{Chain, Physics};
+use routh_compiler::model::chain::{Base, Chain, Physics};
 
 fn best(runs: usize, mut f: impl FnMut() -> bool) -> Option<Duration> {
     let mut b = Duration::MAX;
@@ -31,6 +32,7 @@ fn main() {
         .skip(1)
         .find_map(|a| a.parse().ok())
         .unwrap_or(10);
+    let com = std::env::args().skip(1).any(|a| a == "com");
     let runs: usize = std::env::var("ROUTH_BENCH_RUNS")
         .ok()
         .and_then(|r| r.parse().ok())
@@ -58,7 +60,11 @@ fn main() {
                 print!(" {:>12} {:>12}", "-", "-");
                 continue;
             }
-            let text = Chain::new("chain", n, *ph).model().expect("a chain");
+            let mut chain = Chain::new("chain", n, *ph);
+            if com {
+                chain.base = Base::CentreOfMass;
+            }
+            let text = chain.model().expect("a chain");
             let run = |goal| {
                 compile(
                     Source::Text {

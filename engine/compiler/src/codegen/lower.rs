@@ -394,7 +394,14 @@ impl Lowering<'_> {
         };
         match energy {
             Some(e) => {
-                let e = self.cas.simplify(e).unwrap_or(e);
+                // Normalised where that is cheap (every bundled model); a
+                // chain's sum of squared body velocities is lowered as
+                // written, which is also the shorter program.
+                let e = if self.cas.arena().dag_size(&[e]) <= ENERGY_NORMALISE_MAX {
+                    self.cas.simplify(e).unwrap_or(e)
+                } else {
+                    e
+                };
                 self.function("energy", Args::Qv, &[], &[e]).map(Some)
             }
             None => Ok(None),
@@ -443,6 +450,12 @@ fn build(
 
 /// Programs longer than this (operations) keep the greedy choice of forms.
 const REFINE_MAX: usize = 2000;
+
+/// The largest energy `L + 2V` (distinct expression nodes) normalised
+/// before lowering; a larger one, a long chain's sum of its bodies' squared
+/// velocities (`Model::lagrangian`), is lowered as written. Every bundled
+/// model is below it (the codegen snapshots pin their energies).
+const ENERGY_NORMALISE_MAX: usize = 600;
 
 /// Which candidate form of each output makes the program cheapest: greedily
 /// first, then (for a handful of choices, in programs up to [`REFINE_MAX`]

@@ -972,13 +972,25 @@ fn kinetic(
         let s = cx.cas.add2(*a1, *b1);
         p.push(cx.simp(s)?);
     }
-    // Spatial momentum J_a = Σ_i ∂L/∂q̇_i (e_a)_Q^i.
+    // Spatial momentum J_a = Σ_i ∂L/∂q̇_i (e_a)_Q^i, through the body
+    // momentum: L = l(ξ(g, ġ), r, ṙ), so ∂L/∂ġ_i = Σ_b p_b ∂ξ_b/∂ġ_i (the
+    // Lagrangian as written is not canonical, and normalising its
+    // derivatives expanded a centre-of-mass chain's every body velocity).
+    let to_xi: Vec<(ExprId, ExprId)> = xs
+        .iter()
+        .zip(cx.group.body_velocity.clone())
+        .map(|(&x, v)| (x, v))
+        .collect();
+    let p_q: Vec<ExprId> = p.iter().map(|&pb| cx.cas.subst(pb, &to_xi)).collect();
     let mut j = Vec::with_capacity(n);
     for a_idx in 0..n {
         let mut t = Vec::new();
         for (i, c) in model.group_coords.iter().enumerate() {
-            let d = cx.cas.diff(l, &Symbol::new(c, 1));
-            t.push(cx.cas.mul2(d, cx.group.generator.get(i, a_idx)));
+            let gen = cx.group.generator.get(i, a_idx);
+            for (b, &pb) in p_q.iter().enumerate() {
+                let dxi = cx.cas.diff(cx.group.body_velocity[b], &Symbol::new(c, 1));
+                t.push(cx.cas.mul(&[pb, dxi, gen]));
+            }
         }
         let s = cx.cas.add(&t);
         j.push(cx.simp(s)?);

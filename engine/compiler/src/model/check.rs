@@ -1110,16 +1110,10 @@ impl<'f> Checker<'f> {
         out
     }
 
+    /// The sum of an energy's terms, not normalised (see `Model::lagrangian`).
     fn assemble(&mut self, terms: Vec<ExprId>, span: Option<Span>) -> Option<ExprId> {
-        let span = span?;
-        let sum = self.cas.add(&terms);
-        match self.cas.simplify(sum) {
-            Ok(s) => Some(s),
-            Err(e) => {
-                self.err(cas_error(span, e));
-                None
-            }
-        }
+        span?;
+        Some(self.cas.add(&terms))
     }
 
     fn check_bodies(&mut self) -> Vec<Body> {
@@ -1341,6 +1335,26 @@ impl<'f> Checker<'f> {
             .iter()
             .map(|c| Symbol::new(c, 1))
             .collect();
+        if let Ok(Some(coeffs)) = self.linear_by_parts(expr, &vels) {
+            let zero = self.cas.zero();
+            if coeffs.iter().any(|&c| c != zero) {
+                // A damping term is kept as `⟨c, q'⟩` over its canonical
+                // coefficients (see `Model::rayleigh`); a constraint is
+                // printed, so canonical.
+                let expr = if what == "damping" {
+                    Ok(self.pairing(&coeffs))
+                } else {
+                    self.cas.simplify(expr)
+                };
+                return match expr {
+                    Ok(x) => Some((x, coeffs)),
+                    Err(err) => {
+                        self.err(cas_error(span, err));
+                        None
+                    }
+                };
+            }
+        }
         let split = self.cas.linear_coefficients(expr, &vels);
         let (coeffs, rest) = match split {
             Err(err) => {
@@ -1389,6 +1403,43 @@ impl<'f> Checker<'f> {
             }
         };
         Some((expr, coeffs))
+    }
+
+    /// The coefficients of `expr = Σ cᵢ vᵢ`, each `∂expr/∂vᵢ` normalised
+    /// alone, when `expr` is, as written, a polynomial in the velocities `vs`
+    /// whose second derivatives vanish and whose value at rest is zero;
+    /// `None` otherwise (the normal form of the whole then decides, and
+    /// explains). Normalising a centre-of-mass chain's `⟨ω, p'⟩` as a whole
+    /// took a fifth of its derivation.
+    fn linear_by_parts(
+        &mut self,
+        expr: ExprId,
+        vs: &[Symbol],
+    ) -> Result<Option<Vec<ExprId>>, CasError> {
+        if !self.cas.is_polynomial_in(expr, vs) {
+            return Ok(None);
+        }
+        let zero = self.cas.zero();
+        let mut coeffs = Vec::with_capacity(vs.len());
+        for v in vs {
+            let d = self.cas.diff(expr, v);
+            for w in vs {
+                let dd = self.cas.diff(d, w);
+                if self.cas.simplify(dd)? != zero {
+                    return Ok(None);
+                }
+            }
+            coeffs.push(self.cas.simplify(d)?);
+        }
+        let at_rest: Vec<(ExprId, ExprId)> = vs
+            .iter()
+            .map(|v| (self.cas.symbol(v.clone()), zero))
+            .collect();
+        let e0 = self.cas.subst(expr, &at_rest);
+        if self.cas.simplify(e0)? != zero {
+            return Ok(None);
+        }
+        Ok(Some(coeffs))
     }
 
     fn check_damping(&mut self) -> Vec<ExprId> {

@@ -213,9 +213,14 @@ pub struct Model {
     pub shape_coords: Vec<String>,
     /// The parameters, in declared order.
     pub params: Vec<Param>,
-    /// The Lagrangian (with every body's kinetic energy), canonical.
+    /// The Lagrangian: the sum of its statements, each canonical, and every
+    /// body's kinetic energy, `½ m v²` as written. Not normalised as a
+    /// whole: the reduction takes it apart by its second derivatives
+    /// (normalising a chain's sum of squared velocities expanded every
+    /// product); [`Model::normalise_energies`] does, for printing.
     pub lagrangian: Option<ExprId>,
-    /// The Rayleigh dissipation function (with every `damping` term).
+    /// The Rayleigh dissipation function: its statements and every
+    /// `damping` term `½ c ⟨ω, q'⟩²`, kept so too.
     pub rayleigh: Option<ExprId>,
     /// The constraints.
     pub constraints: Vec<Constraint>,
@@ -351,7 +356,20 @@ impl Model {
         self.params.iter().find(|p| p.name == name)
     }
 
-    /// A readable summary: what `routh check` prints.
+    /// The Lagrangian and the Rayleigh function in canonical form (what
+    /// `routh check` prints).
+    pub fn normalise_energies(&mut self) -> Result<(), crate::cas::CasError> {
+        for e in [&mut self.lagrangian, &mut self.rayleigh]
+            .into_iter()
+            .flatten()
+        {
+            *e = self.cas.simplify(*e)?;
+        }
+        Ok(())
+    }
+
+    /// A readable summary: what `routh check` prints (after
+    /// [`Model::normalise_energies`]).
     pub fn summary(&self) -> String {
         let cas = &self.cas;
         let mut s = self.heading("  ");
