@@ -157,7 +157,20 @@ const SYMPY_NAMES: &str = include_str!("sympy_names.txt");
 /// Whether SymPy's parser reads `name` as one of its own objects
 /// (`beta`, `E`, `I`, `gamma`, `S`, `lambda`, …).
 pub fn sympy_reserved(name: &str) -> bool {
-    SYMPY_NAMES.lines().any(|l| l == name)
+    sympy_names().binary_search(&name).is_ok()
+}
+
+/// [`SYMPY_NAMES`] as a sorted slice, split once (a ten-link chain's
+/// `--format sympy` report looks up thousands of symbols).
+fn sympy_names() -> &'static [&'static str] {
+    static NAMES: std::sync::OnceLock<Vec<&'static str>> = std::sync::OnceLock::new();
+    NAMES.get_or_init(|| {
+        let mut names: Vec<&str> = SYMPY_NAMES.lines().collect();
+        // The file is sorted byte-wise; sorting again costs nothing then and
+        // keeps the search right if an edit breaks the order.
+        names.sort_unstable();
+        names
+    })
 }
 
 /// SymPy's spelling of a symbol: `phi'` is `phi_d` and `phi''` is
@@ -826,5 +839,26 @@ fn rust(
             write!(out, "{s}{call}").unwrap();
         }
         Node::Mul(_) => unreachable!("products print through the product path"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sympy_owns_its_names_and_no_others() {
+        for name in [
+            "beta", "E", "I", "S", "gamma", "lambda", "Abs", "zeta", "sin",
+        ] {
+            assert!(sympy_reserved(name), "{name}");
+        }
+        for name in ["phi_d", "x", "theta", "L_1", "m", "", "betas", "Beta_"] {
+            assert!(!sympy_reserved(name), "{name}");
+        }
+        let s = |name: &str, primes| sympy_symbol(&Symbol::new(name, primes));
+        assert_eq!(s("beta", 0), "Symbol('beta')");
+        assert_eq!(s("beta", 1), "beta_d");
+        assert_eq!(s("phi", 2), "phi_dd");
     }
 }
