@@ -31,7 +31,7 @@ use std::sync::Arc;
 pub use error::CasError;
 pub use eval::{EvalError, Tape};
 pub use expr::{Arena, ExprId, Func, Node, ParseSymbolError, Symbol};
-pub use matrix::Matrix;
+pub use matrix::{Matrix, QuadraticParts};
 pub use normal::RatFunc;
 pub use num::Q;
 pub use poly::Budget;

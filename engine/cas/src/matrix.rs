@@ -102,6 +102,50 @@ impl Matrix {
         Ok(m)
     }
 
+    /// `e = ½ vᵀ H v + gᵀ v + e₀` in the variables `xs`, each part in
+    /// canonical form, when `e` is, as written, a polynomial in them
+    /// ([`Cas::is_polynomial_in`]) whose second derivatives are free of
+    /// them; `None` otherwise.
+    ///
+    /// The parts are normalised one by one: normalising `e` as a whole
+    /// expands every product of its sums (a centre-of-mass chain's Rayleigh
+    /// function, `Σ c ⟨ω, q'⟩²` with the chain's lengths in every
+    /// denominator, took most of its derivation so).
+    pub fn quadratic_parts(
+        cas: &mut Cas,
+        e: ExprId,
+        xs: &[Symbol],
+    ) -> Result<Option<QuadraticParts>, CasError> {
+        if !cas.is_polynomial_in(e, xs) {
+            return Ok(None);
+        }
+        let n = xs.len();
+        let grad: Vec<ExprId> = xs.iter().map(|x| cas.diff(e, x)).collect();
+        let mut h = Matrix::zeros(cas, n, n);
+        for i in 0..n {
+            for j in i..n {
+                let d = cas.diff(grad[i], &xs[j]);
+                let s = cas.simplify(d)?;
+                if cas.free_symbols(s).iter().any(|x| xs.contains(x)) {
+                    return Ok(None);
+                }
+                h.set(i, j, s);
+                h.set(j, i, s);
+            }
+        }
+        let zero = cas.zero();
+        let at_rest: Vec<(ExprId, ExprId)> =
+            xs.iter().map(|x| (cas.symbol(x.clone()), zero)).collect();
+        let mut linear = Vec::with_capacity(n);
+        for g in grad {
+            let g0 = cas.subst(g, &at_rest);
+            linear.push(cas.simplify(g0)?);
+        }
+        let e0 = cas.subst(e, &at_rest);
+        let rest = cas.simplify(e0)?;
+        Ok(Some(QuadraticParts { h, linear, rest }))
+    }
+
     /// The number of rows.
     pub fn rows(&self) -> usize {
         self.rows
@@ -535,4 +579,28 @@ fn pick_pivot(cas: &mut Cas, m: &RfMat, from: usize, c: usize) -> Option<usize> 
         }
     }
     best.map(|(i, _)| i)
+}
+
+/// An expression of degree two in some variables `v`, by parts:
+/// `½ vᵀ h v + linearᵀ v + rest` ([`Matrix::quadratic_parts`]).
+#[derive(Clone, Debug)]
+pub struct QuadraticParts {
+    /// The Hessian.
+    pub h: Matrix,
+    /// The gradient at `v = 0`.
+    pub linear: Vec<ExprId>,
+    /// The value at `v = 0`.
+    pub rest: ExprId,
+}
+
+impl QuadraticParts {
+    /// Every part: the Hessian's entries, the gradient, the rest.
+    pub fn parts(&self) -> impl Iterator<Item = ExprId> + '_ {
+        self.h
+            .entries()
+            .iter()
+            .chain(&self.linear)
+            .copied()
+            .chain(std::iter::once(self.rest))
+    }
 }

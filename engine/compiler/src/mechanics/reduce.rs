@@ -335,43 +335,11 @@ impl Ctx<'_> {
         self.cas.subst(e, &map)
     }
 
-    /// `e = ½ vᵀ H v + gᵀ v + e₀` in the body and shape velocities `v`,
-    /// each part in canonical form, when `e` is, as written, a polynomial
-    /// in them whose second derivatives are free of them; `None` otherwise.
-    ///
-    /// The parts are normalised one by one: normalising `e` as a whole
-    /// expands every product of its sums, and a centre-of-mass chain's
-    /// Rayleigh function, `Σ c (ω·q')²` with the chain's lengths in every
-    /// denominator, took most of its derivation so.
+    /// `e`'s parts in the body and shape velocities
+    /// ([`Matrix::quadratic_parts`]).
     fn decompose(&mut self, e: ExprId) -> Result<Option<Quadratic>, ReduceError> {
         let vars = self.vars();
-        if !self.cas.is_polynomial_in(e, &vars) {
-            return Ok(None);
-        }
-        let n = vars.len();
-        let grad: Vec<ExprId> = vars.iter().map(|v| self.cas.diff(e, v)).collect();
-        let mut h = Matrix::zeros(&mut self.cas, n, n);
-        for i in 0..n {
-            for j in i..n {
-                let d = self.cas.diff(grad[i], &vars[j]);
-                let s = self.simp(d)?;
-                if self.cas.free_symbols(s).iter().any(|x| vars.contains(x)) {
-                    return Ok(None);
-                }
-                h.set(i, j, s);
-                h.set(j, i, s);
-            }
-        }
-        let zero = self.cas.zero();
-        let at_rest: Vec<(ExprId, ExprId)> = vars.iter().map(|v| (self.sym(v), zero)).collect();
-        let mut linear = Vec::with_capacity(n);
-        for g in grad {
-            let g0 = self.cas.subst(g, &at_rest);
-            linear.push(self.simp(g0)?);
-        }
-        let e0 = self.cas.subst(e, &at_rest);
-        let rest = self.simp(e0)?;
-        Ok(Some(Quadratic { h, linear, rest }))
+        Ok(Matrix::quadratic_parts(&mut self.cas, e, &vars)?)
     }
 
     /// An invariant quadratic expression's parts at the identity
@@ -551,25 +519,8 @@ impl Ctx<'_> {
 
 const LINEAR_HINT: &str = "routh reduces kinetic energies ½ vᵀ M(r) v minus a shape potential; gyroscopic terms are not supported";
 
-/// An expression quadratic in the velocities `v`, by parts:
-/// `½ vᵀ h v + linearᵀ v + rest`, each in canonical form.
-#[derive(Clone)]
-struct Quadratic {
-    h: Matrix,
-    linear: Vec<ExprId>,
-    rest: ExprId,
-}
-
-impl Quadratic {
-    fn parts(&self) -> impl Iterator<Item = ExprId> + '_ {
-        self.h
-            .entries()
-            .iter()
-            .chain(&self.linear)
-            .copied()
-            .chain(std::iter::once(self.rest))
-    }
-}
+/// An expression quadratic in the velocities, by parts.
+type Quadratic = crate::cas::QuadraticParts;
 
 /// The additive terms of an expression, distributing one level of
 /// products over sums.

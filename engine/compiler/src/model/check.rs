@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use super::load::Chain;
 use super::{Body, Constraint, Drive, DriveMode, GroupKind, Model, NamedVector, Output, Param};
-use crate::cas::{Cas, CasError, ExprId, Symbol};
+use crate::cas::{Cas, CasError, ExprId, Matrix, Symbol};
 use crate::diag::{did_you_mean, Diagnostic, Diagnostics, Span};
 use crate::syntax::ast::{BindingKind, Expr, ModelFile, Name, StmtKind};
 use crate::syntax::is_keyword;
@@ -1405,41 +1405,21 @@ impl<'f> Checker<'f> {
         Some((expr, coeffs))
     }
 
-    /// The coefficients of `expr = Σ cᵢ vᵢ`, each `∂expr/∂vᵢ` normalised
-    /// alone, when `expr` is, as written, a polynomial in the velocities `vs`
-    /// whose second derivatives vanish and whose value at rest is zero;
-    /// `None` otherwise (the normal form of the whole then decides, and
-    /// explains). Normalising a centre-of-mass chain's `⟨ω, p'⟩` as a whole
-    /// took a fifth of its derivation.
+    /// The coefficients of `expr = Σ cᵢ vᵢ`, each normalised alone, when
+    /// `expr` is, as written, linear and homogeneous in the velocities `vs`
+    /// ([`Matrix::quadratic_parts`] with no second-order part and nothing at
+    /// rest); `None` otherwise (the normal form of the whole then decides,
+    /// and explains). Normalising a centre-of-mass chain's `⟨ω, p'⟩` as a
+    /// whole took a fifth of its derivation.
     fn linear_by_parts(
         &mut self,
         expr: ExprId,
         vs: &[Symbol],
     ) -> Result<Option<Vec<ExprId>>, CasError> {
-        if !self.cas.is_polynomial_in(expr, vs) {
-            return Ok(None);
-        }
         let zero = self.cas.zero();
-        let mut coeffs = Vec::with_capacity(vs.len());
-        for v in vs {
-            let d = self.cas.diff(expr, v);
-            for w in vs {
-                let dd = self.cas.diff(d, w);
-                if self.cas.simplify(dd)? != zero {
-                    return Ok(None);
-                }
-            }
-            coeffs.push(self.cas.simplify(d)?);
-        }
-        let at_rest: Vec<(ExprId, ExprId)> = vs
-            .iter()
-            .map(|v| (self.cas.symbol(v.clone()), zero))
-            .collect();
-        let e0 = self.cas.subst(expr, &at_rest);
-        if self.cas.simplify(e0)? != zero {
-            return Ok(None);
-        }
-        Ok(Some(coeffs))
+        Ok(Matrix::quadratic_parts(&mut self.cas, expr, vs)?
+            .filter(|q| q.rest == zero && q.h.entries().iter().all(|&x| x == zero))
+            .map(|q| q.linear))
     }
 
     fn check_damping(&mut self) -> Vec<ExprId> {
