@@ -481,6 +481,105 @@ fn fixed(v: f64) -> String {
     }
 }
 
+/// The plane a grid covers: the connection, the shape point whose
+/// coordinates `i` and `j` vary, and their grid values.
+struct Plane {
+    which: Connection,
+    algebra: Algebra,
+    /// Every shape coordinate's name.
+    names: Vec<String>,
+    base: Vec<f64>,
+    pair: (usize, usize),
+    bounds: ((f64, f64), (f64, f64)),
+    ri: Vec<f64>,
+    rj: Vec<f64>,
+}
+
+impl Plane {
+    /// The plane `opts` asks for, its options checked.
+    fn of<R: Reduced>(model: &R, opts: &GridOptions) -> Result<Plane, CurvatureError> {
+        let info = model.info();
+        let algebra = Algebra::of(&info)?;
+        let m = shape_dim(&info);
+        let names = shape_names(&info);
+        let (i, j) = opts.pair;
+        if m < 2 {
+            return Err(CurvatureError::Shape(format!(
+                "model `{}` has {m} shape coordinate{}: a curvature plane needs two",
+                info.name,
+                if m == 1 { "" } else { "s" }
+            )));
+        }
+        if i >= m || j >= m || i == j {
+            return Err(CurvatureError::Shape(format!(
+                "shape coordinates ({i}, {j}) are not two distinct ones of {m}"
+            )));
+        }
+        if opts.n < 2 {
+            return Err(CurvatureError::BadInput(format!(
+                "grid of {} points a side",
+                opts.n
+            )));
+        }
+        let which = choose_connection(model, opts.connection)?;
+        let base = match &opts.base {
+            Some(b) if b.len() != m => {
+                return Err(CurvatureError::BadInput(format!(
+                    "base point has {} entries, the shape {m}",
+                    b.len()
+                )))
+            }
+            Some(b) => b.clone(),
+            None => vec![0.0; m],
+        };
+        if base.iter().any(|v| !v.is_finite()) {
+            return Err(CurvatureError::BadInput("base point not finite".into()));
+        }
+        let range = |given: Option<(f64, f64)>, k: usize| -> Result<(f64, f64), CurvatureError> {
+            let (lo, hi) = given.unwrap_or_else(|| default_range(model, which, k, &base));
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(CurvatureError::BadInput(format!(
+                    "range [{lo}, {hi}] of {}",
+                    names[k]
+                )));
+            }
+            Ok((lo, hi))
+        };
+        let (bi, bj) = (range(opts.range_i, i)?, range(opts.range_j, j)?);
+        let n = opts.n;
+        let lin = |(lo, hi): (f64, f64)| -> Vec<f64> {
+            (0..n)
+                .map(|a| {
+                    if a + 1 == n {
+                        hi
+                    } else {
+                        lo + (hi - lo) * a as f64 / (n - 1) as f64
+                    }
+                })
+                .collect()
+        };
+        let (ri, rj) = (lin(bi), lin(bj));
+        Ok(Plane {
+            which,
+            algebra,
+            names,
+            base,
+            pair: (i, j),
+            bounds: (bi, bj),
+            ri,
+            rj,
+        })
+    }
+
+    /// The whole shape point at grid values `(x, y)`.
+    fn at(&self, x: f64, y: f64) -> Vec<f64> {
+        let mut r = self.base.clone();
+        r[self.pair.0] = x;
+        r[self.pair.1] = y;
+        r
+    }
+}
+
 /// Samples `DA(∂_i, ∂_j)` of a model's connection over a grid (see
 /// [`GridOptions`]) and finds each component's peaks.
 ///
@@ -489,66 +588,16 @@ fn fixed(v: f64) -> String {
 /// nothing panics on singular models.
 pub fn sample<R: Reduced>(model: &R, opts: &GridOptions) -> Result<CurvatureGrid, CurvatureError> {
     let info = model.info();
-    let algebra = Algebra::of(&info)?;
-    let m = shape_dim(&info);
-    let names = shape_names(&info);
-    let (i, j) = opts.pair;
-    if m < 2 {
-        return Err(CurvatureError::Shape(format!(
-            "model `{}` has {m} shape coordinate{}: a curvature plane needs two",
-            info.name,
-            if m == 1 { "" } else { "s" }
-        )));
-    }
-    if i >= m || j >= m || i == j {
-        return Err(CurvatureError::Shape(format!(
-            "shape coordinates ({i}, {j}) are not two distinct ones of {m}"
-        )));
-    }
-    if opts.n < 2 {
-        return Err(CurvatureError::BadInput(format!(
-            "grid of {} points a side",
-            opts.n
-        )));
-    }
-    let which = choose_connection(model, opts.connection)?;
-    let base = match &opts.base {
-        Some(b) if b.len() != m => {
-            return Err(CurvatureError::BadInput(format!(
-                "base point has {} entries, the shape {m}",
-                b.len()
-            )))
-        }
-        Some(b) => b.clone(),
-        None => vec![0.0; m],
-    };
-    if base.iter().any(|v| !v.is_finite()) {
-        return Err(CurvatureError::BadInput("base point not finite".into()));
-    }
-    let range = |given: Option<(f64, f64)>, k: usize| -> Result<(f64, f64), CurvatureError> {
-        let (lo, hi) = given.unwrap_or_else(|| default_range(model, which, k, &base));
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(CurvatureError::BadInput(format!(
-                "range [{lo}, {hi}] of {}",
-                names[k]
-            )));
-        }
-        Ok((lo, hi))
-    };
-    let (bi, bj) = (range(opts.range_i, i)?, range(opts.range_j, j)?);
-    let n = opts.n;
-    let lin = |(lo, hi): (f64, f64)| -> Vec<f64> {
-        (0..n)
-            .map(|a| {
-                if a + 1 == n {
-                    hi
-                } else {
-                    lo + (hi - lo) * a as f64 / (n - 1) as f64
-                }
-            })
-            .collect()
-    };
-    let (ri, rj) = (lin(bi), lin(bj));
+    let Plane {
+        which,
+        algebra,
+        names,
+        base,
+        pair: (i, j),
+        bounds: (bi, bj),
+        ri,
+        rj,
+    } = Plane::of(model, opts)?;
     let d = algebra.dim();
     let eval = |x: f64, y: f64| -> Vec<f64> {
         let mut r = base.clone();
@@ -568,7 +617,7 @@ pub fn sample<R: Reduced>(model: &R, opts: &GridOptions) -> Result<CurvatureGrid
             what: format!("curvature of its {} connection", which.name()),
         });
     }
-    let mut values = Vec::with_capacity(n * n * d);
+    let mut values = Vec::with_capacity(ri.len() * rj.len() * d);
     for &x in &ri {
         for &y in &rj {
             values.extend(eval(x, y));
@@ -587,6 +636,272 @@ pub fn sample<R: Reduced>(model: &R, opts: &GridOptions) -> Result<CurvatureGrid
         values,
         peaks,
     })
+}
+
+/// The connection's vector fields over a grid of one plane of shape
+/// space: for each Lie-algebra component `k`, the field
+/// `(−A_{k,i}, −A_{k,j})` at every grid point, the row of `−A` restricted
+/// to the plane. Since `ξ = −A ṙ`, moving the shape along an arrow moves the
+/// body forward in that component at the rate of the arrow's length
+/// (sysplotter's connection vector fields).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConnectionField {
+    /// The model.
+    pub model: String,
+    /// The connection sampled.
+    pub connection: Connection,
+    /// The plane: shape coordinates `(i, j)`.
+    pub pair: (usize, usize),
+    /// Their names.
+    pub names: (String, String),
+    /// The algebra components' names.
+    pub components: Vec<String>,
+    /// The shape point the grid varies `i` and `j` of.
+    pub base: Vec<f64>,
+    /// The grid values of `rⁱ` (increasing).
+    pub ri: Vec<f64>,
+    /// The grid values of `rʲ` (increasing).
+    pub rj: Vec<f64>,
+    /// `(−A_{k,i}, −A_{k,j})` at `(ri[a], rj[b])` is at
+    /// `values[((a * rj.len() + b) * dim + k) * 2 ..][..2]`; NaN where the
+    /// connection is not finite.
+    pub values: Vec<f64>,
+}
+
+impl ConnectionField {
+    /// The number of algebra components.
+    pub fn dim(&self) -> usize {
+        self.components.len()
+    }
+
+    /// The arrow of component `k` at grid point `(ri[a], rj[b])`.
+    pub fn at(&self, a: usize, b: usize, k: usize) -> (f64, f64) {
+        let s = ((a * self.rj.len() + b) * self.dim() + k) * 2;
+        (self.values[s], self.values[s + 1])
+    }
+
+    /// The field as CSV: `r_i,r_j`, then `-A_k_r_i,-A_k_r_j` per component
+    /// `k` with the model's names; missing values are empty fields.
+    pub fn csv(&self) -> String {
+        let mut s = format!("{},{}", self.names.0, self.names.1);
+        for c in &self.components {
+            write!(s, ",-A_{c}_{},-A_{c}_{}", self.names.0, self.names.1).unwrap();
+        }
+        s.push('\n');
+        for (a, x) in self.ri.iter().enumerate() {
+            for (b, y) in self.rj.iter().enumerate() {
+                write!(s, "{x},{y}").unwrap();
+                for k in 0..self.dim() {
+                    let (u, v) = self.at(a, b, k);
+                    for w in [u, v] {
+                        if w.is_finite() {
+                            write!(s, ",{w}").unwrap();
+                        } else {
+                            s.push(',');
+                        }
+                    }
+                }
+                s.push('\n');
+            }
+        }
+        s
+    }
+
+    /// A text summary: the box and each component's largest arrow.
+    pub fn summary(&self) -> String {
+        let (ni, nj) = (self.ri.len(), self.rj.len());
+        let mut s = String::new();
+        writeln!(
+            s,
+            "connection vector fields (rows of -A in the plane of {}, {}) of the {} connection of {}",
+            self.names.0,
+            self.names.1,
+            self.connection.name(),
+            self.model
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "  grid {ni} x {nj}: {} in [{:.6}, {:.6}], {} in [{:.6}, {:.6}]",
+            self.names.0,
+            self.ri[0],
+            self.ri[ni - 1],
+            self.names.1,
+            self.rj[0],
+            self.rj[nj - 1],
+        )
+        .unwrap();
+        if self.base.len() > 2 {
+            writeln!(s, "  other shape coordinates held at {:?}", self.base).unwrap();
+        }
+        for (k, c) in self.components.iter().enumerate() {
+            let mut best: Option<(f64, usize, usize)> = None;
+            for a in 0..ni {
+                for b in 0..nj {
+                    let (u, v) = self.at(a, b, k);
+                    let n = u.hypot(v);
+                    if n.is_finite() && best.is_none_or(|(m, _, _)| n > m) {
+                        best = Some((n, a, b));
+                    }
+                }
+            }
+            match best {
+                Some((n, a, b)) if n > 0.0 => {
+                    let (u, v) = self.at(a, b, k);
+                    writeln!(
+                        s,
+                        "  {c}: largest at ({} = {}, {} = {}): ({:.6e}, {:.6e})",
+                        self.names.0,
+                        fixed(self.ri[a]),
+                        self.names.1,
+                        fixed(self.rj[b]),
+                        u,
+                        v
+                    )
+                    .unwrap();
+                }
+                Some(_) => writeln!(s, "  {c}: zero everywhere").unwrap(),
+                None => writeln!(s, "  {c}: no values").unwrap(),
+            }
+        }
+        s
+    }
+}
+
+/// Samples the connection's vector fields over a grid (see
+/// [`GridOptions`] and [`ConnectionField`]).
+pub fn connection_field<R: Reduced>(
+    model: &R,
+    opts: &GridOptions,
+) -> Result<ConnectionField, CurvatureError> {
+    let info = model.info();
+    let plane = Plane::of(model, opts)?;
+    let (i, j) = plane.pair;
+    let d = plane.algebra.dim();
+    if connection_at(model, plane.which, &plane.base).is_none() {
+        return Err(CurvatureError::NoConnection {
+            model: info.name,
+            what: format!("{} connection", plane.which.name()),
+        });
+    }
+    let mut values = Vec::with_capacity(plane.ri.len() * plane.rj.len() * d * 2);
+    for &x in &plane.ri {
+        for &y in &plane.rj {
+            let a = connection_at(model, plane.which, &plane.at(x, y));
+            for k in 0..d {
+                for c in [i, j] {
+                    let v = a.as_ref().map_or(f64::NAN, |a| -a[(k, c)]);
+                    values.push(if v.is_finite() { v } else { f64::NAN });
+                }
+            }
+        }
+    }
+    Ok(ConnectionField {
+        model: info.name.clone(),
+        connection: plane.which,
+        pair: (i, j),
+        names: (plane.names[i].clone(), plane.names[j].clone()),
+        components: plane.algebra.names.clone(),
+        base: plane.base,
+        ri: plane.ri,
+        rj: plane.rj,
+        values,
+    })
+}
+
+/// The shape metric along a connection at shape `r`
+/// ([`Reduced::shape_metric`]), if the model has one.
+pub fn metric_at<R: Reduced>(model: &R, which: Connection, r: &[f64]) -> Option<DMatrix<f64>> {
+    let m = model.shape_metric(which, &shape_vector::<R>(r))?;
+    let (rows, cols) = m.shape();
+    Some(DMatrix::from_fn(rows, cols, |i, j| m[(i, j)]))
+}
+
+/// Metric ellipses (Tissot's indicatrices) over a plane of shape space:
+/// at the centre of each cell of an `n × n` division of the box `opts`
+/// gives (its own grid size ignored), the curve `{δ : δᵀ M₂ δ = c²}` of the
+/// shape metric `M` restricted to the plane, `c` the same for every
+/// ellipse and chosen so that the largest fits 0.45 of a cell. Along a long axis a
+/// shape change of a given size costs least. Each ellipse is 48 points,
+/// closed; ellipses where the metric is missing, not finite or not
+/// positive definite in the plane are left out.
+pub fn metric_ellipses<R: Reduced>(
+    model: &R,
+    opts: &GridOptions,
+    n: usize,
+) -> Result<Vec<Vec<(f64, f64)>>, CurvatureError> {
+    let info = model.info();
+    let plane = Plane::of(
+        model,
+        &GridOptions {
+            n: 2,
+            ..opts.clone()
+        },
+    )?;
+    let (i, j) = plane.pair;
+    if metric_at(model, plane.which, &plane.base).is_none() {
+        return Err(CurvatureError::NoConnection {
+            model: info.name,
+            what: format!("shape metric along its {} connection", plane.which.name()),
+        });
+    }
+    // Per grid point: its centre and the semi-axes (direction times
+    // 1/√λ) of the unit-cost ellipse.
+    let n = n.max(1);
+    let centres = |(lo, hi): (f64, f64)| -> Vec<f64> {
+        (0..n)
+            .map(|k| lo + (hi - lo) * (k as f64 + 0.5) / n as f64)
+            .collect()
+    };
+    let (ci, cj) = (centres(plane.bounds.0), centres(plane.bounds.1));
+    let mut axes = Vec::new();
+    for &x in &ci {
+        for &y in &cj {
+            let Some(m) = metric_at(model, plane.which, &plane.at(x, y)) else {
+                continue;
+            };
+            let block = nalgebra::Matrix2::new(m[(i, i)], m[(i, j)], m[(j, i)], m[(j, j)]);
+            if block.iter().any(|v| !v.is_finite()) {
+                continue;
+            }
+            let eig = nalgebra::SymmetricEigen::new(block);
+            if !eig.eigenvalues.iter().all(|&l| l > 0.0) {
+                continue;
+            }
+            let semi: Vec<(f64, f64)> = (0..2)
+                .map(|k| {
+                    let s = 1.0 / eig.eigenvalues[k].sqrt();
+                    (eig.eigenvectors[(0, k)] * s, eig.eigenvectors[(1, k)] * s)
+                })
+                .collect();
+            axes.push(((x, y), semi));
+        }
+    }
+    let width = |(lo, hi): (f64, f64)| (hi - lo) / n as f64;
+    let cell = width(plane.bounds.0).min(width(plane.bounds.1));
+    let longest = axes
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|(u, v)| u.hypot(*v)))
+        .fold(0.0f64, f64::max);
+    if longest <= 0.0 {
+        return Ok(Vec::new());
+    }
+    let c = 0.45 * cell / longest;
+    Ok(axes
+        .into_iter()
+        .map(|((x, y), s)| {
+            (0..48)
+                .map(|q| {
+                    let t = std::f64::consts::TAU * q as f64 / 48.0;
+                    let (sn, cs) = t.sin_cos();
+                    (
+                        x + c * (s[0].0 * cs + s[1].0 * sn),
+                        y + c * (s[0].1 * cs + s[1].1 * sn),
+                    )
+                })
+                .collect()
+        })
+        .collect())
 }
 
 /// Peaks of every component: the global maximum of `|DA_k|` and the
@@ -896,5 +1211,49 @@ mod tests {
         let grid = sample(&car, &opts).unwrap();
         assert!(grid.csv().lines().count() == 26);
         let _ = grid.summary();
+    }
+
+    #[test]
+    fn metric_ellipses_are_curves_of_equal_cost_and_fields_are_minus_a() {
+        let purcell = load("classic/purcell_swimmer");
+        let opts = GridOptions {
+            pair: (0, 1),
+            range_i: Some((-1.0, 1.0)),
+            range_j: Some((-0.5, 1.5)),
+            ..GridOptions::default()
+        };
+        let ellipses = metric_ellipses(&purcell, &opts, 4).unwrap();
+        assert_eq!(ellipses.len(), 16);
+        let mut cost = None;
+        let mut widest: f64 = 0.0;
+        for e in &ellipses {
+            assert_eq!(e.len(), 48);
+            // The centre is the mean of the points.
+            let c = e
+                .iter()
+                .fold((0.0, 0.0), |a, p| (a.0 + p.0 / 48.0, a.1 + p.1 / 48.0));
+            let m = metric_at(&purcell, Connection::Stokes, &[c.0, c.1]).unwrap();
+            for p in e {
+                let d = (p.0 - c.0, p.1 - c.1);
+                widest = widest.max(d.0.hypot(d.1));
+                let q = m[(0, 0)] * d.0 * d.0 + 2.0 * m[(0, 1)] * d.0 * d.1 + m[(1, 1)] * d.1 * d.1;
+                let want = *cost.get_or_insert(q);
+                assert!((q - want).abs() < 1e-9 * want, "{q} against {want}");
+            }
+        }
+        // The largest fits 0.45 of a cell (half a unit here).
+        assert!((widest - 0.45 * 0.5).abs() < 1e-3, "{widest}");
+        let field = connection_field(&purcell, &GridOptions { n: 5, ..opts }).unwrap();
+        let r = [field.ri[1], field.rj[3]];
+        let a = connection_at(&purcell, Connection::Stokes, &r).unwrap();
+        for k in 0..3 {
+            assert_eq!(field.at(1, 3, k), (-a[(k, 0)], -a[(k, 1)]));
+        }
+        assert_eq!(field.csv().lines().count(), 26);
+        assert!(
+            field.summary().contains("largest at"),
+            "{}",
+            field.summary()
+        );
     }
 }

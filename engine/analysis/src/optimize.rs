@@ -52,14 +52,55 @@ use super::gait::{gauss_legendre, Gait, GaitError, Ops, Sinusoid};
 use routh_runtime::reduced::{Connection, Reduced, Vector as _};
 use routh_runtime::simulate::ode::{self, Method, Options, System};
 
-/// What a gait's length is measured in.
+/// What a gait costs.
+///
+/// The torque and power costs are those of the motion the connection
+/// describes, with the joint torques `τ` that drive the shape along the
+/// gait:
+///
+/// - along the mechanical connection (an inertial system at zero
+///   momentum) the reduced Lagrangian is `½ ṙᵀ M ṙ` in the kinetic shape
+///   metric, so `τ = M r̈ + Σ_k ṙ_k (∂_k M) ṙ − ½ (ṙᵀ (∂_i M) ṙ)_i`
+///   (sysplotter's torque, the Coriolis terms from `∂M`);
+/// - along the Stokes connection (drag-dominated, quasi-static)
+///   `τ = M ṙ` in the dissipation metric, and `τ · ṙ = ṙᵀ M ṙ` is the power
+///   dissipated.
+///
+/// Neither includes a shape potential (the command line refuses models
+/// that have one). Both are evaluated at unit period, and the cost `S`
+/// is the period at which the gait runs at unit mean effort: `S =
+/// (∫₀¹ τᵀτ dt)^{1/4}` and `(∫₀¹ |τ·ṙ| dt)^{1/3}` for inertial systems
+/// (sysplotter's definitions), `(∫₀¹ τᵀτ dt)^{1/2}` and `(∫₀¹ τ·ṙ dt)^{1/2}`
+/// for drag, since torque there scales as `1/T` rather than `1/T²`. The
+/// efficiency `σD/S` is then displacement per unit time at unit effort.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Cost {
-    /// The model's shape metric along the connection
+    /// Path length in the model's shape metric along the connection
     /// ([`Reduced::shape_metric`]).
     Metric,
-    /// The Euclidean metric of the shape coordinates.
+    /// Path length in the Euclidean metric of the shape coordinates.
     Euclidean,
+    /// The squared joint torques, `∫ τᵀτ dt`.
+    Torque,
+    /// The mechanical power, `∫ |τ·ṙ| dt`.
+    Power,
+}
+
+impl Cost {
+    /// The name used on the command line and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Cost::Metric => "metric",
+            Cost::Euclidean => "euclidean",
+            Cost::Torque => "torque",
+            Cost::Power => "power",
+        }
+    }
+
+    /// Whether the cost is an effort of the shape's equations of motion.
+    fn is_effort(self) -> bool {
+        matches!(self, Cost::Torque | Cost::Power)
+    }
 }
 
 impl std::str::FromStr for Cost {
@@ -69,10 +110,11 @@ impl std::str::FromStr for Cost {
         match s {
             "metric" => Ok(Cost::Metric),
             "euclidean" => Ok(Cost::Euclidean),
-            "torque" | "power" => Err(format!(
-                "cost `{s}` needs the shape's equations of motion, which `routh optimize` does not use yet; use `metric` or `euclidean`"
+            "torque" => Ok(Cost::Torque),
+            "power" => Ok(Cost::Power),
+            other => Err(format!(
+                "unknown cost `{other}` (metric, euclidean, torque, power)"
             )),
-            other => Err(format!("unknown cost `{other}` (metric, euclidean)")),
         }
     }
 }
@@ -107,29 +149,42 @@ impl Fourier {
         2 * self.harmonics + 1
     }
 
-    /// `φ_ℓ(t)` and `φ̇_ℓ(t)`: `1, cos t, sin t, cos 2t, …`.
-    fn basis(&self, t: f64) -> (Vec<f64>, Vec<f64>) {
+    /// `φ_ℓ(t)`, `φ̇_ℓ(t)` and `φ̈_ℓ(t)`: `1, cos t, sin t, cos 2t, …`.
+    fn basis(&self, t: f64) -> [Vec<f64>; 3] {
         let mut phi = vec![1.0];
         let mut dphi = vec![0.0];
+        let mut ddphi = vec![0.0];
         for k in 1..=self.harmonics {
             let kf = k as f64;
             let (s, c) = (kf * t).sin_cos();
             phi.extend([c, s]);
             dphi.extend([-kf * s, kf * c]);
+            ddphi.extend([-kf * kf * c, -kf * kf * s]);
         }
-        (phi, dphi)
+        [phi, dphi, ddphi]
+    }
+
+    /// The shape, its velocity and its acceleration at `t` for
+    /// coefficients `p`.
+    fn motion_at(&self, p: &[f64], t: f64) -> [Vec<f64>; 3] {
+        let basis = self.basis(t);
+        let mut out = [
+            self.fixed.clone(),
+            vec![0.0; self.fixed.len()],
+            vec![0.0; self.fixed.len()],
+        ];
+        for (a, &s) in self.shape.iter().enumerate() {
+            let c = &p[a * self.per()..(a + 1) * self.per()];
+            for (o, b) in out.iter_mut().zip(&basis) {
+                o[s] = c.iter().zip(b).map(|(x, y)| x * y).sum();
+            }
+        }
+        out
     }
 
     /// The shape and its velocity at `t` for coefficients `p`.
     fn shape_at(&self, p: &[f64], t: f64) -> (Vec<f64>, Vec<f64>) {
-        let (phi, dphi) = self.basis(t);
-        let mut r = self.fixed.clone();
-        let mut rd = vec![0.0; r.len()];
-        for (a, &s) in self.shape.iter().enumerate() {
-            let c = &p[a * self.per()..(a + 1) * self.per()];
-            r[s] = c.iter().zip(&phi).map(|(x, y)| x * y).sum();
-            rd[s] = c.iter().zip(&dphi).map(|(x, y)| x * y).sum();
-        }
+        let [r, rd, _] = self.motion_at(p, t);
         (r, rd)
     }
 
@@ -406,11 +461,21 @@ impl<'a, R: Reduced> Problem<'a, R> {
             )));
         }
         let m = shape_dim(&info);
-        if opts.cost == Cost::Metric && model.shape_metric(which, &R::Shape::zeros(m)).is_none() {
+        if opts.cost.is_effort() && !matches!(which, Connection::Mechanical | Connection::Stokes) {
             return Err(bad(format!(
-                "model `{}` has no shape metric along its {} connection (cost `metric` needs a Rayleigh function or a Lagrangian); use `--cost euclidean`",
+                "cost `{}` needs the torques that drive the shape, which routh derives along the mechanical connection (zero momentum) and the Stokes connection, not the {} connection of `{}`; use `--cost metric` or `--cost euclidean`",
+                opts.cost.name(),
+                which.name(),
+                info.name
+            )));
+        }
+        if opts.cost != Cost::Euclidean && model.shape_metric(which, &R::Shape::zeros(m)).is_none()
+        {
+            return Err(bad(format!(
+                "model `{}` has no shape metric along its {} connection (cost `{}` needs a Rayleigh function or a Lagrangian); use `--cost euclidean`",
                 info.name,
-                which.name()
+                which.name(),
+                opts.cost.name()
             )));
         }
         for &(s, lo, hi) in &opts.bounds {
@@ -483,6 +548,156 @@ impl<'a, R: Reduced> Problem<'a, R> {
         Ok((gm, dm))
     }
 
+    /// The metric and its derivatives at `r` (with the shape as a slice).
+    fn metric_derivatives(&self, r: &[f64]) -> Result<Vec<DMatrix<f64>>, String> {
+        Ok(self.metric(r)?.1)
+    }
+
+    /// The joint torques `τ` at `(r, ṙ, r̈)` (see [`Cost`]), in the gait's
+    /// own time.
+    fn torque_at(&self, r: &[f64], rd: &[f64], rdd: &[f64]) -> Result<DVector<f64>, String> {
+        let (mm, dm) = self.metric(r)?;
+        let rdv = DVector::from_column_slice(rd);
+        Ok(match self.which {
+            Connection::Stokes => &mm * &rdv,
+            _ => &mm * DVector::from_column_slice(rdd) + coriolis(&dm, &rdv),
+        })
+    }
+
+    /// The joint torques that drive the shape along the gait at its time
+    /// `t` (period `2π`), for the costs `torque` and `power`.
+    pub fn torque(&self, fourier: &Fourier, t: f64) -> Result<Vec<f64>, String> {
+        if !self.opts.cost.is_effort() {
+            return Err(format!("cost `{}` has no torques", self.opts.cost.name()));
+        }
+        let [r, rd, rdd] = fourier.motion_at(&fourier.coefficients, t);
+        Ok(self.torque_at(&r, &rd, &rdd)?.as_slice().to_vec())
+    }
+
+    /// The cost's rate at one instant and, with `gradient`, its partial
+    /// derivatives in the shape, velocity and acceleration of the moving
+    /// coordinates `moving` (zero elsewhere).
+    fn rate(
+        &self,
+        motion: &[Vec<f64>; 3],
+        moving: &[usize],
+        gradient: bool,
+    ) -> Result<(f64, [Vec<f64>; 3]), String> {
+        let [r, rd, rdd] = motion;
+        let m = r.len();
+        let mut d = [vec![0.0; m], vec![0.0; m], vec![0.0; m]];
+        let (mm, dm) = self.metric(r)?;
+        let rdv = DVector::from_column_slice(rd);
+        let mrd = &mm * &rdv;
+        let stokes = self.which == Connection::Stokes;
+        let value = match self.opts.cost {
+            Cost::Metric | Cost::Euclidean => {
+                let speed = rdv.dot(&mrd).max(0.0).sqrt();
+                if gradient && speed > 1e-12 {
+                    for &s in moving {
+                        d[0][s] = 0.5 * rdv.dot(&(&dm[s] * &rdv)) / speed;
+                        d[1][s] = mrd[s] / speed;
+                    }
+                }
+                speed
+            }
+            Cost::Power if stokes => {
+                if gradient {
+                    for &s in moving {
+                        d[0][s] = rdv.dot(&(&dm[s] * &rdv));
+                        d[1][s] = 2.0 * mrd[s];
+                    }
+                }
+                rdv.dot(&mrd)
+            }
+            Cost::Torque | Cost::Power => {
+                let rddv = DVector::from_column_slice(rdd);
+                let tau = if stokes {
+                    mrd.clone()
+                } else {
+                    &mm * &rddv + coriolis(&dm, &rdv)
+                };
+                let power = tau.dot(&rdv);
+                let sign = power.signum();
+                let torque = self.opts.cost == Cost::Torque;
+                if gradient {
+                    for &s in moving {
+                        // ∂τ/∂r_s: exact from ∂M for drag; for inertia
+                        // ∂_s M r̈ plus the Coriolis terms' derivative,
+                        // which needs ∂²M: Richardson-extrapolated central
+                        // differences of the exact ∂M (error O(h⁴)).
+                        let dtau_r = if stokes {
+                            &dm[s] * &rdv
+                        } else {
+                            let h = 1e-3 * (1.0 + r[s].abs());
+                            let at = |x: f64| -> Result<DVector<f64>, String> {
+                                let mut q = r.clone();
+                                q[s] += x;
+                                Ok(coriolis(&self.metric_derivatives(&q)?, &rdv))
+                            };
+                            let d1 = at(h)? - at(-h)?;
+                            let d2 = at(2.0 * h)? - at(-2.0 * h)?;
+                            &dm[s] * &rddv + (d1 * 8.0 - d2) / (12.0 * h)
+                        };
+                        // ∂τ/∂ṙ_s.
+                        let dtau_v = if stokes {
+                            mm.column(s).into_owned()
+                        } else {
+                            let mut col = DVector::<f64>::zeros(m);
+                            for k in 0..m {
+                                col += dm[k].column(s) * rd[k];
+                            }
+                            col += &dm[s] * &rdv;
+                            for i in 0..m {
+                                col[i] -= (&dm[i] * &rdv)[s];
+                            }
+                            col
+                        };
+                        if torque {
+                            d[0][s] = 2.0 * tau.dot(&dtau_r);
+                            d[1][s] = 2.0 * tau.dot(&dtau_v);
+                            if !stokes {
+                                d[2][s] = 2.0 * (&mm * &tau)[s];
+                            }
+                        } else {
+                            d[0][s] = sign * rdv.dot(&dtau_r);
+                            d[1][s] = sign * (tau[s] + rdv.dot(&dtau_v));
+                            if !stokes {
+                                d[2][s] = sign * mrd[s];
+                            }
+                        }
+                    }
+                }
+                if torque {
+                    tau.dot(&tau)
+                } else {
+                    power.abs()
+                }
+            }
+        };
+        Ok((value, d))
+    }
+
+    /// The cost `S` from the integral of its rate over the gait's period
+    /// `2π`, and `dS/d(integral)` (see [`Cost`] for the scalings).
+    fn scaled(&self, integral: f64) -> (f64, f64) {
+        let stokes = self.which == Connection::Stokes;
+        let (k, e) = match (self.opts.cost, stokes) {
+            (Cost::Metric | Cost::Euclidean, _) => return (integral, 1.0),
+            (Cost::Torque, false) => (TAU.powi(3), 4.0),
+            (Cost::Power, false) => (TAU.powi(2), 3.0),
+            (Cost::Torque | Cost::Power, true) => (TAU, 2.0),
+        };
+        let unit = k * integral;
+        let cost = unit.max(0.0).powf(1.0 / e);
+        let slope = if unit > 0.0 {
+            k * cost / (e * unit)
+        } else {
+            0.0
+        };
+        (cost, slope)
+    }
+
     /// `Ad_g` for `g` in coordinates.
     fn adjoint(&self, g: &[f64]) -> DMatrix<f64> {
         let n = self.algebra.dim();
@@ -526,7 +741,7 @@ impl<'a, R: Reduced> Problem<'a, R> {
         let dir = self.opts.direction;
         let d = end[dir];
         // The cost, and the gradients by quadrature at the nodes.
-        let mut cost = 0.0;
+        let mut integral = 0.0;
         let mut dcost = vec![0.0; np];
         let mut eta = vec![DVector::<f64>::zeros(n); np];
         let mut penalty = 0.0;
@@ -535,14 +750,12 @@ impl<'a, R: Reduced> Problem<'a, R> {
         let ad_end_inv = self.adjoint(&self.ops.between(&end, &vec![0.0; n]));
         let moving = &fourier.shape;
         for (&(t, w), g) in self.nodes.iter().zip(&sol.x) {
-            let (r, rd) = fourier.shape_at(p, t);
-            let (phi, dphi) = fourier.basis(t);
-            let (mm, dm) = self.metric(&r)?;
-            let rdv = DVector::from_column_slice(&rd);
-            let mrd = &mm * &rdv;
-            let speed2 = rdv.dot(&mrd);
-            let speed = speed2.max(0.0).sqrt();
-            cost += w * speed;
+            let motion = fourier.motion_at(p, t);
+            let basis = fourier.basis(t);
+            let (rate, drate) = self.rate(&motion, moving, gradient)?;
+            integral += w * rate;
+            let [r, rd, _] = motion;
+            let phi = &basis[0];
             for &(s, lo, hi) in &self.opts.bounds {
                 let over = (r[s] - hi).max(0.0) - (lo - r[s]).max(0.0);
                 violation = violation.max(over.abs());
@@ -560,12 +773,10 @@ impl<'a, R: Reduced> Problem<'a, R> {
             if !gradient {
                 continue;
             }
-            if speed > 1e-12 {
-                for (a, &s) in moving.iter().enumerate() {
-                    let half = 0.5 * rdv.dot(&(&dm[s] * &rdv));
-                    for l in 0..per {
-                        dcost[a * per + l] += w * (half * phi[l] + mrd[s] * dphi[l]) / speed;
-                    }
+            for (a, &s) in moving.iter().enumerate() {
+                for l in 0..per {
+                    dcost[a * per + l] +=
+                        w * (0..3).map(|o| drate[o][s] * basis[o][l]).sum::<f64>();
                 }
             }
             // −Ad_{h(t)} DA(∂_s, ṙ) per moving coordinate s, h = g(T)⁻¹ g(t).
@@ -588,8 +799,12 @@ impl<'a, R: Reduced> Problem<'a, R> {
                 }
             }
         }
+        let (cost, slope) = self.scaled(integral);
         if speed_is_zero(cost) {
             return Err("the gait does not move".into());
+        }
+        for dc in &mut dcost {
+            *dc *= slope;
         }
         let efficiency = self.sign * d / cost;
         let mut grad = vec![0.0; np];
@@ -598,7 +813,7 @@ impl<'a, R: Reduced> Problem<'a, R> {
             // The boundary term (Ad_{g(T)⁻¹} − 1) A(r(0)) δr(0).
             let (r0, _) = fourier.shape_at(p, 0.0);
             let a0 = self.connection(&r0)?;
-            let (phi0, _) = fourier.basis(0.0);
+            let [phi0, ..] = fourier.basis(0.0);
             let diff = &ad_end_inv - DMatrix::identity(n, n);
             for (a, &s) in moving.iter().enumerate() {
                 let col = diff.clone() * a0.column(s);
@@ -622,6 +837,14 @@ impl<'a, R: Reduced> Problem<'a, R> {
             penalty: (penalty, dpenalty),
             violation,
         })
+    }
+
+    /// Evaluates the gait `fourier` without gradients: its displacement,
+    /// cost and efficiency (`σD/S` with the options' sense).
+    pub fn evaluate_gait(&mut self, fourier: &Fourier) -> Result<Evaluation, String> {
+        self.set_nodes(fourier.harmonics);
+        self.sign = if self.opts.negative { -1.0 } else { 1.0 };
+        self.evaluate(fourier, &fourier.coefficients, false)
     }
 
     /// `−efficiency + μ · penalty` and its gradient (zero along held
@@ -921,6 +1144,19 @@ impl<'a, R: Reduced> Problem<'a, R> {
     }
 }
 
+/// The velocity terms of the Euler–Lagrange equations of `½ ṙᵀ M(r) ṙ`:
+/// `Σ_k ṙ_k (∂_k M) ṙ − ½ (ṙᵀ (∂_i M) ṙ)_i`.
+fn coriolis(dm: &[DMatrix<f64>], rd: &DVector<f64>) -> DVector<f64> {
+    let m = rd.len();
+    let mut c = DVector::<f64>::zeros(m);
+    for (k, d) in dm.iter().enumerate() {
+        let drd = d * rd;
+        c += &drd * rd[k];
+        c[k] -= 0.5 * rd.dot(&drd);
+    }
+    c
+}
+
 fn speed_is_zero(cost: f64) -> bool {
     cost.abs() < 1e-300 || !cost.is_finite()
 }
@@ -939,6 +1175,7 @@ pub fn optimize<R: Reduced>(
 mod tests {
     use super::*;
     use routh_compiler::Interpreted;
+    use std::path::Path;
 
     fn model(name: &str) -> Interpreted {
         let path = format!("{}/../../models/{name}.model", env!("CARGO_MANIFEST_DIR"));
@@ -972,7 +1209,10 @@ mod tests {
         problem.set_nodes(f.harmonics);
         let e = problem.evaluate(&f, &f.coefficients, true).unwrap();
         for i in 0..f.coefficients.len() {
-            let h = 1e-5;
+            // Differences of whole integrations (to 1e-11) at this step are
+            // good to about 1e-8 relative: a tenth the step and the
+            // integration's noise shows, three times it the truncation.
+            let h = 3e-5;
             let mut q = f.coefficients.clone();
             q[i] += h;
             let ep = problem.evaluate(&f, &q, false).unwrap();
@@ -1003,6 +1243,97 @@ mod tests {
         check_gradient(&purcell, Cost::Euclidean, 0);
         // Abelian, inertial (zero momentum, the kinetic metric).
         check_gradient(&model("three_link_swimmer"), Cost::Metric, 0);
+        // The efforts: drag (τ = M ṙ) and inertia (τ = M r̈ + C), in SE(2).
+        let snake = model("classic/floating_snake");
+        for cost in [Cost::Torque, Cost::Power] {
+            check_gradient(&purcell, cost, 0);
+            check_gradient(&snake, cost, 0);
+            check_gradient(&snake, cost, 2);
+        }
+        check_gradient(&model("three_link_swimmer"), Cost::Torque, 0);
+    }
+
+    /// The torques the torque cost prices drive the shape along the gait:
+    /// the floating snake's unreduced Euler–Lagrange equations in
+    /// `(x, y, θ, a_1, a_2)` (no reduction involved), driven by them at its
+    /// joints from zero momentum, follow the gait, and end where the
+    /// horizontal motion ends.
+    #[test]
+    fn the_torques_drive_the_shape_along_the_gait() {
+        use crate::simulate::unreduced::{ShapeInput, Unreduced};
+        let dir = format!("{}/../../models/classic", env!("CARGO_MANIFEST_DIR"));
+        let snake = Interpreted::load(format!("{dir}/floating_snake.model")).unwrap();
+        let f = lopsided(2);
+        let opts = OptimizeOptions {
+            cost: Cost::Torque,
+            ..OptimizeOptions::default()
+        };
+        let mut problem = Problem::new(&snake, opts.clone()).unwrap();
+        problem.set_nodes(f.harmonics);
+        let end = problem.evaluate(&f, &f.coefficients, false).unwrap();
+        let [r0, rd0, _] = f.motion_at(&f.coefficients, 0.0);
+        let xi = problem.xi(&r0, &rd0).unwrap();
+        let src = "model driven_snake extends floating_snake\ndrive a_1 torque\ndrive a_2 torque\n";
+        let driven =
+            routh_compiler::model::load_str("driven_snake.model", src, Some(Path::new(&dir)))
+                .unwrap_or_else(|d| panic!("{d}"));
+        let mut unreduced = Unreduced::new(&driven).unwrap();
+        for k in 0..2 {
+            let (model, gait, opts) = (snake.clone(), f.clone(), opts.clone());
+            unreduced
+                .set_input(&format!("a_{}", k + 1), move |t, _, _| {
+                    let problem = Problem::new(&model, opts.clone()).unwrap();
+                    ShapeInput::Torque(problem.torque(&gait, t).unwrap()[k])
+                })
+                .unwrap();
+        }
+        // At the identity the body velocity is the spatial one.
+        let q0 = [0.0, 0.0, 0.0, r0[0], r0[1]];
+        let v0 = [xi[0], xi[1], xi[2], rd0[0], rd0[1]];
+        let x0 = unreduced.state_from(&q0, &v0).unwrap();
+        let times: Vec<f64> = (1..=40).map(|i| TAU * i as f64 / 40.0).collect();
+        let ode_opts = Options {
+            method: Method::Dopri5,
+            rtol: 1e-11,
+            atol: 1e-12,
+            ..Options::default()
+        };
+        let sol = ode::solve(&mut unreduced, 0.0, &x0, &times, &ode_opts).unwrap();
+        let mut worst: f64 = 0.0;
+        for (t, x) in times.iter().zip(&sol.x) {
+            let (want, _) = f.shape_at(&f.coefficients, *t);
+            worst = worst
+                .max((x[3] - want[0]).abs())
+                .max((x[4] - want[1]).abs());
+        }
+        assert!(worst < 1e-7, "the driven shape leaves the gait by {worst}");
+        let last = sol.x.last().unwrap();
+        for (k, n) in ["x", "y", "theta"].iter().enumerate() {
+            assert!(
+                (last[k] - end.displacement[k]).abs() < 1e-7,
+                "{n}: driven {}, horizontal {}",
+                last[k],
+                end.displacement[k]
+            );
+        }
+        // (The comparison is not vacuous: the body moves and turns.)
+        assert!(
+            end.displacement.iter().all(|d| d.abs() > 4e-4),
+            "{:?}",
+            end.displacement
+        );
+        // The mechanical power is the rate of the shape's kinetic energy:
+        // over a cycle it integrates to zero.
+        let signed: f64 = problem
+            .nodes
+            .iter()
+            .map(|&(t, w)| {
+                let [_, rd, _] = f.motion_at(&f.coefficients, t);
+                let tau = problem.torque(&f, t).unwrap();
+                w * tau.iter().zip(&rd).map(|(a, b)| a * b).sum::<f64>()
+            })
+            .sum();
+        assert!(signed.abs() < 1e-9, "∮ τ·ṙ = {signed}");
     }
 
     fn uniform(seed: &mut u64) -> f64 {

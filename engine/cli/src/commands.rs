@@ -1,12 +1,15 @@
-//! `routh curvature` and `routh gait` without the command-line parser:
+//! `routh curvature`, `connection`, `gait`, `optimize` and `new chain`
+//! without the command-line parser:
 //! settings as typed (`NAME=VALUE`, `CX,CY,R`), every error naming the
 //! setting at fault, figures through [`crate::plot`].
 
 use std::path::{Path, PathBuf};
 
-use crate::plot::{Contours, Curve, Figure, HeatMap, LinePlot, Panel, Series};
+use crate::plot::{Color, Contours, Curve, Figure, HeatMap, LinePlot, Panel, Quiver, Series};
 use crate::Failure;
-use routh_analysis::curvature::{self, CurvatureError, CurvatureGrid, GridOptions};
+use routh_analysis::curvature::{
+    self, ConnectionField, CurvatureError, CurvatureGrid, GridOptions,
+};
 use routh_analysis::gait::{self, Gait, GaitError, GaitOptions, GaitReport, Sinusoid};
 use routh_compiler::interpret::{InterpretError, Interpreted};
 use routh_runtime::{Connection, Reduced};
@@ -139,7 +142,12 @@ pub struct CurvatureRequest {
     pub at: Vec<String>,
     /// `CX,CY,R` circles or `CX,CY,A,B[,ROT]` ellipses to overlay.
     pub gaits: Vec<String>,
+    /// Overlay the shape metric's ellipses.
+    pub metric: bool,
 }
+
+/// Metric ellipses per side of the grid they are drawn on.
+const ELLIPSES: usize = 9;
 
 fn base(info: &routh_runtime::Info, at: &[String]) -> Result<Vec<f64>, String> {
     let mut base = vec![0.0; curvature::shape_dim(info)];
@@ -150,12 +158,6 @@ fn base(info: &routh_runtime::Info, at: &[String]) -> Result<Vec<f64>, String> {
         base[shape_index(info, "--at", n)?] = number("--at", s, v)?;
     }
     Ok(base)
-}
-
-/// The curvature grid a request asks for.
-pub fn curvature_grid(sys: &Interpreted, req: &CurvatureRequest) -> Result<CurvatureGrid, Failure> {
-    let opts = grid_options(&sys.info(), req).map_err(Failure::Usage)?;
-    curvature::sample(sys, &opts).map_err(curvature_failure)
 }
 
 fn grid_options(info: &routh_runtime::Info, req: &CurvatureRequest) -> Result<GridOptions, String> {
@@ -195,9 +197,40 @@ fn overlay(s: &str) -> Result<Vec<(f64, f64)>, String> {
         .collect())
 }
 
+/// The overlays a request asks for: its gaits (named, with arrows), then
+/// the metric ellipses over the grid's box (unnamed, grey).
+fn overlays(
+    sys: &Interpreted,
+    req: &CurvatureRequest,
+    opts: &GridOptions,
+) -> Result<Vec<Curve>, Failure> {
+    let mut curves = Vec::new();
+    for (i, g) in req.gaits.iter().enumerate() {
+        let c = overlay(g).map_err(Failure::Usage)?;
+        curves.push(Curve::new(format!("gait {}", i + 1), c).closed().arrow());
+    }
+    if req.metric {
+        for e in curvature::metric_ellipses(sys, opts, ELLIPSES).map_err(curvature_failure)? {
+            curves.push(Curve::new("", e).closed().color(Color::hex(0x6E6E6E)));
+        }
+    }
+    Ok(curves)
+}
+
+/// `opts` with the box it samples fixed (the defaults resolved by the
+/// grid that was sampled), so that overlays cover the same box.
+fn with_box(opts: &GridOptions, ri: &[f64], rj: &[f64]) -> GridOptions {
+    GridOptions {
+        range_i: Some((ri[0], ri[ri.len() - 1])),
+        range_j: Some((rj[0], rj[rj.len() - 1])),
+        connection: opts.connection,
+        ..opts.clone()
+    }
+}
+
 /// `routh curvature`: the grid's figure (a heat map with contours per
-/// component) as `stem.png` and `stem.svg`, and its CSV as `stem.csv`;
-/// returns the grid and the files.
+/// component, gaits and metric ellipses over it) as `stem.png` and
+/// `stem.svg`, and its CSV as `stem.csv`; returns the grid and the files.
 pub fn curvature(
     model: &Path,
     params: &[String],
@@ -205,18 +238,11 @@ pub fn curvature(
     stem: &Path,
 ) -> Result<(CurvatureGrid, Vec<PathBuf>), Failure> {
     let sys = load(model, params)?;
-    let grid = curvature_grid(&sys, req)?;
-    let curves: Vec<Vec<(f64, f64)>> = req
-        .gaits
-        .iter()
-        .map(|g| overlay(g))
-        .collect::<Result<_, _>>()
-        .map_err(Failure::Usage)?;
-    let curves: Vec<(String, Vec<(f64, f64)>)> = curves
-        .into_iter()
-        .enumerate()
-        .map(|(i, c)| (format!("gait {}", i + 1), c))
-        .collect();
+    let opts = grid_options(&sys.info(), req).map_err(Failure::Usage)?;
+    let grid = curvature::sample(&sys, &opts).map_err(curvature_failure)?;
+    let mut fixed = with_box(&opts, &grid.ri, &grid.rj);
+    fixed.connection = Some(grid.connection);
+    let curves = overlays(&sys, req, &fixed)?;
     let fig = curvature_figure(&grid, &curves);
     let mut files = fig
         .save(stem)
@@ -228,8 +254,8 @@ pub fn curvature(
 }
 
 /// The curvature grid's figure: a heat map with contours per Lie-algebra
-/// component, with the named closed `curves` overlaid.
-fn curvature_figure(grid: &CurvatureGrid, curves: &[(String, Vec<(f64, f64)>)]) -> Figure {
+/// component, with `curves` overlaid.
+fn curvature_figure(grid: &CurvatureGrid, curves: &[Curve]) -> Figure {
     let (ni, nj) = (grid.ri.len(), grid.rj.len());
     let panels: Vec<Panel> = grid
         .components
@@ -242,8 +268,8 @@ fn curvature_figure(grid: &CurvatureGrid, curves: &[(String, Vec<(f64, f64)>)]) 
             let mut heat = HeatMap::new(grid.ri.clone(), grid.rj.clone(), values)
                 .value_label(format!("DA_{comp}"))
                 .contours(Contours::Auto(10));
-            for (name, c) in curves {
-                heat = heat.curve(Curve::new(name.clone(), c.clone()).closed().arrow());
+            for c in curves {
+                heat = heat.curve(c.clone());
             }
             Panel::new(heat).title(format!("component {comp}")).labels(
                 format!("{} [rad]", grid.names.0),
@@ -257,6 +283,77 @@ fn curvature_figure(grid: &CurvatureGrid, curves: &[(String, Vec<(f64, f64)>)]) 
         grid.model,
         grid.connection.name()
     ))
+}
+
+/// `routh connection`: the connection's vector fields (a quiver per
+/// component, coloured by length, gaits and metric ellipses over them) as
+/// `stem.png` and `stem.svg`, and the field as `stem.csv`; returns the
+/// field and the files.
+pub fn connection_field(
+    model: &Path,
+    params: &[String],
+    req: &CurvatureRequest,
+    stem: &Path,
+) -> Result<(ConnectionField, Vec<PathBuf>), Failure> {
+    let sys = load(model, params)?;
+    let opts = grid_options(&sys.info(), req).map_err(Failure::Usage)?;
+    let field = curvature::connection_field(&sys, &opts).map_err(curvature_failure)?;
+    let mut fixed = with_box(&opts, &field.ri, &field.rj);
+    fixed.connection = Some(field.connection);
+    let curves = overlays(&sys, req, &fixed)?;
+    let (ni, nj) = (field.ri.len(), field.rj.len());
+    let panels: Vec<Panel> = field
+        .components
+        .iter()
+        .enumerate()
+        .map(|(k, comp)| {
+            let at = |c: usize| -> Vec<Vec<f64>> {
+                (0..ni)
+                    .map(|a| {
+                        (0..nj)
+                            .map(|b| {
+                                let v = field.at(a, b, k);
+                                if c == 0 {
+                                    v.0
+                                } else {
+                                    v.1
+                                }
+                            })
+                            .collect()
+                    })
+                    .collect()
+            };
+            let mut quiver = Quiver::grid(&field.ri, &field.rj, &at(0), &at(1))
+                .color_by_magnitude(format!("|−A_{comp}|"));
+            for c in &curves {
+                quiver = quiver.curve(c.clone());
+            }
+            Panel::new(quiver)
+                .title(format!("component {comp}: −A_{comp}"))
+                .labels(
+                    format!("{} [rad]", field.names.0),
+                    format!("{} [rad]", field.names.1),
+                )
+        })
+        .collect();
+    let columns = panels.len().min(3);
+    let fig = Figure::grid(columns, panels).title(format!(
+        "{}: vector fields of the {} connection (ξ = −A ṙ){}",
+        field.model,
+        field.connection.name(),
+        if req.metric {
+            ", with metric ellipses"
+        } else {
+            ""
+        }
+    ));
+    let mut files = fig
+        .save(stem)
+        .map_err(|e| Failure::Runtime(format!("error: {e}")))?;
+    let csv = add_extension(stem, "csv");
+    write(&csv, &field.csv())?;
+    files.push(csv);
+    Ok((field, files))
 }
 
 /// `stem.EXT`, keeping every dot already in `stem` (unlike
@@ -589,7 +686,7 @@ pub struct OptimizeRequest {
     pub direction: String,
     /// Harmonics per coordinate.
     pub harmonics: usize,
-    /// `metric` or `euclidean`.
+    /// `metric`, `euclidean`, `torque` or `power`.
     pub cost: String,
     /// `NAME=LO:HI` bounds.
     pub boxes: Vec<String>,
@@ -661,6 +758,12 @@ pub fn optimize(
         .cost
         .parse()
         .map_err(|e| usage(format!("error: --cost: {e}")))?;
+    if matches!(cost, Cost::Torque | Cost::Power) && sys.has_shape_potential() {
+        return Err(usage(format!(
+            "error: --cost {}: `{}` has a shape potential, whose forces the torques of `routh optimize` leave out (they are those of the shape metric alone); use `--cost metric`",
+            req.cost, info.name
+        )));
+    }
     let mut bounds = Vec::new();
     for b in &req.boxes {
         let bad = || usage(format!("error: --box `{b}` is not of the form NAME=LO:HI"));
@@ -711,6 +814,7 @@ pub fn optimize(
         ..OptimizeOptions::default()
     };
     let show = req.progress && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let effort = matches!(cost, Cost::Torque | Cost::Power).then(|| opts.clone());
     let o = optimize::optimize(&sys, fourier, opts, |p| {
         if show {
             eprint!(
@@ -728,7 +832,13 @@ pub fn optimize(
     })?;
     let mut files = Vec::new();
     if let Some(path) = csv {
-        write(path, &optimum_csv(&o, samples))?;
+        // With an effort cost, the torques that drive the gait too.
+        let problem = effort
+            .map(|opts| optimize::Problem::new(&sys, opts))
+            .transpose()
+            .map_err(|e| Failure::Runtime(format!("error: {e}")))?;
+        let torque = |t: f64| problem.as_ref().map(|p| p.torque(&o.gait, t));
+        write(path, &optimum_csv(&o, samples, torque)?)?;
         files.push(path.to_path_buf());
     }
     if let Some(stem) = plot {
@@ -777,7 +887,10 @@ fn optimum_figure(
     let grid = curvature::sample(sys, &opts).map_err(curvature_failure)?;
     let fig = curvature_figure(
         &grid,
-        &[("start".to_string(), start), ("optimum".to_string(), best)],
+        &[
+            Curve::new("start", start).closed().arrow(),
+            Curve::new("optimum", best).closed().arrow(),
+        ],
     )
     .title(format!(
         "{}: optimal gait (efficiency {:.6}) over the curvature of the {} connection",
@@ -789,12 +902,23 @@ fn optimum_figure(
         .map_err(|e| Failure::Runtime(format!("error: {e}")))
 }
 
-/// The optimal gait's shape at equally spaced times over one cycle.
-pub fn optimum_csv(o: &routh_analysis::optimize::Optimum, samples: usize) -> String {
+/// The optimal gait's shape at equally spaced times over one cycle and,
+/// where `torque` gives them, the torques that drive it (`tau_NAME`).
+pub fn optimum_csv(
+    o: &routh_analysis::optimize::Optimum,
+    samples: usize,
+    torque: impl Fn(f64) -> Option<Result<Vec<f64>, String>>,
+) -> Result<String, Failure> {
+    let torques = torque(0.0).is_some();
     let mut s = String::from("t");
     for n in &o.shape_names {
         s.push(',');
         s.push_str(n);
+    }
+    if torques {
+        for n in &o.shape_names {
+            s.push_str(&format!(",tau_{n}"));
+        }
     }
     s.push('\n');
     for (t, r) in o.gait.samples(samples) {
@@ -802,18 +926,29 @@ pub fn optimum_csv(o: &routh_analysis::optimize::Optimum, samples: usize) -> Str
         for v in r {
             s.push_str(&format!(",{v}"));
         }
+        if let Some(tau) = torque(t) {
+            for v in tau.map_err(|e| Failure::Runtime(format!("error: {e}")))? {
+                s.push_str(&format!(",{v}"));
+            }
+        }
         s.push('\n');
     }
-    s
+    Ok(s)
 }
 
 /// The text report of an optimal gait.
 pub fn optimum_report(o: &routh_analysis::optimize::Optimum) -> String {
     let (d, neg) = o.direction;
     let dir = format!("{}{}", if neg { "-" } else { "" }, o.components[d]);
+    use routh_analysis::optimize::Cost;
+    let stokes = o.connection == routh_runtime::Connection::Stokes;
     let cost = match o.cost_kind {
-        routh_analysis::optimize::Cost::Metric => "path length in the shape metric",
-        routh_analysis::optimize::Cost::Euclidean => "Euclidean path length",
+        Cost::Metric => "path length in the shape metric",
+        Cost::Euclidean => "Euclidean path length",
+        Cost::Torque if stokes => "(∫ τᵀτ dt)^(1/2) at unit period, τ = M ṙ",
+        Cost::Torque => "(∫ τᵀτ dt)^(1/4) at unit period, τ = M r̈ + C(r, ṙ)",
+        Cost::Power if stokes => "(∫ ṙᵀ M ṙ dt)^(1/2) at unit period",
+        Cost::Power => "(∫ |τ·ṙ| dt)^(1/3) at unit period, τ = M r̈ + C(r, ṙ)",
     };
     let mut s = format!(
         "model {}: optimal gait along {dir} ({} connection), {} harmonics in {}\n",

@@ -1,5 +1,5 @@
-//! The JSON documents of `routh check`, `curvature`, `gait` and
-//! `controllability` (`--format json`): the same information as the text,
+//! The JSON documents of `routh check`, `curvature`, `connection`, `gait`,
+//! `optimize` and `controllability` (`--format json`): the same information as the text,
 //! numbers as JSON numbers in full precision, keys in a fixed order, written
 //! by the compiler's one JSON writer ([`Json`]). Their layouts are
 //! `docs/schema/*.schema.json`.
@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 
 use routh_analysis::controllability::{Bracket, Controllability, PointRank, Tower, Verdict};
-use routh_analysis::curvature::CurvatureGrid;
+use routh_analysis::curvature::{ConnectionField, CurvatureGrid};
 use routh_analysis::gait::{Direction, GaitReport, Path};
 use routh_compiler::mechanics::report::Json;
 use routh_compiler::model::Model;
@@ -136,14 +136,6 @@ fn model(m: &Model) -> Json {
 /// `routh curvature`: the box, each component's range and peaks, and the
 /// files written.
 pub fn curvature(grid: &CurvatureGrid, written: &[PathBuf]) -> Json {
-    let axis = |name: &str, r: &[f64]| {
-        Json::Obj(vec![
-            key("name", Json::str(name)),
-            key("from", Json::Num(r[0])),
-            key("to", Json::Num(r[r.len() - 1])),
-            key("points", count(r.len())),
-        ])
-    };
     let components = grid
         .components
         .iter()
@@ -184,6 +176,62 @@ pub fn curvature(grid: &CurvatureGrid, written: &[PathBuf]) -> Json {
         ),
         key("base", Json::nums(grid.base.iter().copied())),
         key("missing", count(grid.missing())),
+        key("components", Json::Arr(components)),
+        key("files", files(written)),
+    ])
+}
+
+/// One side of a grid over a plane of shape space.
+fn axis(name: &str, r: &[f64]) -> Json {
+    Json::Obj(vec![
+        key("name", Json::str(name)),
+        key("from", Json::Num(r[0])),
+        key("to", Json::Num(r[r.len() - 1])),
+        key("points", count(r.len())),
+    ])
+}
+
+/// `routh connection`: the box, each component's largest arrow and the
+/// files written (the field itself is the CSV).
+pub fn connection(field: &ConnectionField, written: &[PathBuf]) -> Json {
+    let components = field
+        .components
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let mut best: Option<(f64, usize, usize)> = None;
+            for a in 0..field.ri.len() {
+                for b in 0..field.rj.len() {
+                    let (u, v) = field.at(a, b, k);
+                    let n = u.hypot(v);
+                    if n.is_finite() && best.is_none_or(|(m, _, _)| n > m) {
+                        best = Some((n, a, b));
+                    }
+                }
+            }
+            let largest = best.map_or(Json::Null, |(_, a, b)| {
+                let (u, v) = field.at(a, b, k);
+                Json::Obj(vec![
+                    key("at", Json::nums([field.ri[a], field.rj[b]])),
+                    key("vector", Json::nums([u, v])),
+                ])
+            });
+            Json::Obj(vec![key("name", Json::str(c)), key("largest", largest)])
+        })
+        .collect();
+    let missing = field.values.iter().filter(|v| !v.is_finite()).count() / 2;
+    Json::document(vec![
+        key("model", Json::str(&field.model)),
+        key("connection", Json::str(field.connection.name())),
+        key(
+            "plane",
+            Json::Arr(vec![
+                axis(&field.names.0, &field.ri),
+                axis(&field.names.1, &field.rj),
+            ]),
+        ),
+        key("base", Json::nums(field.base.iter().copied())),
+        key("missing", count(missing)),
         key("components", Json::Arr(components)),
         key("files", files(written)),
     ])
@@ -501,13 +549,7 @@ pub fn optimum(o: &routh_analysis::optimize::Optimum, samples: usize, written: &
             "direction",
             Json::str(format!("{}{}", if neg { "-" } else { "" }, o.components[d])),
         ),
-        key(
-            "cost_kind",
-            Json::str(match o.cost_kind {
-                routh_analysis::optimize::Cost::Metric => "metric",
-                routh_analysis::optimize::Cost::Euclidean => "euclidean",
-            }),
-        ),
+        key("cost_kind", Json::str(o.cost_kind.name())),
         key("components", Json::strs(o.components.iter())),
         key("displacement", Json::nums(o.displacement.iter().copied())),
         key("straight", Json::Bool(o.straight)),

@@ -148,35 +148,39 @@ enum Command {
     Curvature {
         /// The model file, e.g. `models/three_link_swimmer.model`.
         model: PathBuf,
-        /// The connection: mechanical, stokes or nonholonomic (default: the
-        /// model's own, nonholonomic before mechanical before stokes).
-        #[arg(long)]
-        connection: Option<String>,
-        /// The two shape coordinates spanning the plane, `NAME,NAME`
-        /// (default the first two).
-        #[arg(long, value_name = "NAME,NAME")]
-        shape: Option<String>,
+        #[command(flatten)]
+        plane: PlaneArgs,
         /// Grid points per side.
         #[arg(long, default_value_t = 61)]
         grid: usize,
-        /// The range of the first shape coordinate, `LO:HI` (default: a
-        /// quarter turn each way for angles, else ±1).
-        #[arg(long, value_name = "LO:HI", allow_hyphen_values = true)]
-        range_i: Option<String>,
-        /// The range of the second shape coordinate.
-        #[arg(long, value_name = "LO:HI", allow_hyphen_values = true)]
-        range_j: Option<String>,
-        /// Values of the other shape coordinates, `NAME=VALUE` (default 0).
-        #[arg(long, value_name = "NAME=VALUE", allow_hyphen_values = true)]
-        at: Vec<String>,
-        /// Gaits to overlay: `CX,CY,R` (circle) or `CX,CY,A,B[,ROT]`
-        /// (ellipse) in the plane (repeatable).
-        #[arg(long = "gait", value_name = "SHAPE", allow_hyphen_values = true)]
-        gaits: Vec<String>,
         /// A parameter value, `NAME=VALUE` (repeatable).
         #[arg(long = "param", value_name = "NAME=VALUE")]
         params: Vec<String>,
         /// The directory to write <model>_curvature.png, .svg and .csv
+        /// into (created if missing; default: the current directory).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Output format of the summary.
+        #[arg(long, value_enum, default_value_t = DataFormat::Text)]
+        format: DataFormat,
+    },
+    /// Draw the connection's vector fields over a plane of shape space:
+    /// for each group component, the row of −A (ξ = −A ṙ: moving the shape
+    /// along an arrow moves the body forward in that component), with
+    /// gaits and metric ellipses optionally overlaid (sysplotter's first
+    /// plots).
+    Connection {
+        /// The model file, e.g. `models/classic/purcell_swimmer.model`.
+        model: PathBuf,
+        #[command(flatten)]
+        plane: PlaneArgs,
+        /// Arrows per side.
+        #[arg(long, default_value_t = 15)]
+        grid: usize,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// The directory to write <model>_connection.png, .svg and .csv
         /// into (created if missing; default: the current directory).
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
@@ -241,8 +245,11 @@ enum Command {
         /// Harmonics of the Fourier series per shape coordinate.
         #[arg(long, default_value_t = 4)]
         harmonics: usize,
-        /// The cost: `metric` (the shape metric: dissipation for drag,
-        /// kinetic for inertia) or `euclidean`.
+        /// The cost: `metric` (path length in the shape metric:
+        /// dissipation for drag, kinetic for inertia), `euclidean`, or the
+        /// efforts of the torques that drive the shape at unit period,
+        /// `torque` (∫τᵀτ, to the 1/4 for inertia, 1/2 for drag) and
+        /// `power` (∫|τ·ṙ|, to the 1/3 for inertia, 1/2 for drag).
         #[arg(long, default_value = "metric")]
         cost: String,
         /// The optimised shape coordinates, `NAME,NAME,…` (two or more;
@@ -336,7 +343,53 @@ enum Command {
     },
 }
 
-/// What `routh new` writes.
+/// A plane of shape space with what is drawn over it: `routh curvature`'s
+/// and `routh connection`'s.
+#[derive(clap::Args, Debug)]
+struct PlaneArgs {
+    /// The connection: mechanical, stokes or nonholonomic (default: the
+    /// model's own, nonholonomic before mechanical before stokes).
+    #[arg(long)]
+    connection: Option<String>,
+    /// The two shape coordinates spanning the plane, `NAME,NAME`
+    /// (default the first two).
+    #[arg(long, value_name = "NAME,NAME")]
+    shape: Option<String>,
+    /// The range of the first shape coordinate, `LO:HI` (default: a
+    /// quarter turn each way for angles, else ±1).
+    #[arg(long, value_name = "LO:HI", allow_hyphen_values = true)]
+    range_i: Option<String>,
+    /// The range of the second shape coordinate.
+    #[arg(long, value_name = "LO:HI", allow_hyphen_values = true)]
+    range_j: Option<String>,
+    /// Values of the other shape coordinates, `NAME=VALUE` (default 0).
+    #[arg(long, value_name = "NAME=VALUE", allow_hyphen_values = true)]
+    at: Vec<String>,
+    /// Gaits to overlay: `CX,CY,R` (circle) or `CX,CY,A,B[,ROT]`
+    /// (ellipse) in the plane (repeatable).
+    #[arg(long = "gait", value_name = "SHAPE", allow_hyphen_values = true)]
+    gaits: Vec<String>,
+    /// Overlay the shape metric's ellipses on a 9 × 9 grid: shape changes
+    /// of equal cost (the dissipation metric for drag, the kinetic one for
+    /// inertia), largest where moving is cheapest.
+    #[arg(long)]
+    metric: bool,
+}
+
+impl PlaneArgs {
+    fn request(self, grid: usize) -> commands::CurvatureRequest {
+        commands::CurvatureRequest {
+            connection: self.connection,
+            shape: self.shape,
+            grid,
+            range: [self.range_i, self.range_j],
+            at: self.at,
+            gaits: self.gaits,
+            metric: self.metric,
+        }
+    }
+}
+
 /// A loop in shape space: `routh gait`'s gait, `routh optimize`'s start.
 #[derive(clap::Args, Debug)]
 struct LoopArgs {
@@ -732,30 +785,36 @@ fn run(cli: Cli) -> Result<String, Failure> {
         Command::Reproduce { chapters, out } => reproduce(&chapters, &out),
         Command::Curvature {
             model,
-            connection,
-            shape,
+            plane,
             grid,
-            range_i,
-            range_j,
-            at,
-            gaits,
             params,
             out,
             format,
         } => {
             let stem = out_file(out.as_deref(), &format!("{}_curvature", stem(&model)))?;
-            let req = crate::commands::CurvatureRequest {
-                connection,
-                shape,
-                grid,
-                range: [range_i, range_j],
-                at,
-                gaits,
-            };
+            let req = plane.request(grid);
             let (grid, files) = crate::commands::curvature(&model, &params, &req, &stem)?;
             match format {
                 DataFormat::Text => Ok(format!("{}\n{}", grid.summary().trim_end(), wrote(&files))),
                 DataFormat::Json => json::render(&json::curvature(&grid, &files)),
+            }
+        }
+        Command::Connection {
+            model,
+            plane,
+            grid,
+            params,
+            out,
+            format,
+        } => {
+            let stem = out_file(out.as_deref(), &format!("{}_connection", stem(&model)))?;
+            let req = plane.request(grid);
+            let (field, files) = crate::commands::connection_field(&model, &params, &req, &stem)?;
+            match format {
+                DataFormat::Text => {
+                    Ok(format!("{}\n{}", field.summary().trim_end(), wrote(&files)))
+                }
+                DataFormat::Json => json::render(&json::connection(&field, &files)),
             }
         }
         Command::Gait {

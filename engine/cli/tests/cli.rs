@@ -754,16 +754,25 @@ fn reproduce_writes_every_chapter_with_its_numbers() {
         report.contains("gives slopes 1.000 (Case A), 0.999 (Case B), 0.999 (Case C)"),
         "{report}"
     );
-    let (_, gaits) = csv(&std::fs::read_to_string(dir.join("chapter6/gaits.csv"))
-        .unwrap()
+    let table = std::fs::read_to_string(dir.join("chapter6/gaits.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = table
         .lines()
-        .map(|l| l.split(',').skip(1).take(5).collect::<Vec<_>>().join(","))
-        .collect::<Vec<_>>()
-        .join("\n"));
-    let (big, small) = (gaits[0][4], gaits[1][4]);
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let num = |r: usize, c: usize| -> f64 { rows[r][c].parse().expect("a number") };
+    let (big, small) = (num(0, 5), num(1, 5));
     assert!(
         big > 0.0 && small < 0.0 && -small > 3.0 * big,
         "{big} {small}"
+    );
+    // The optimal gait: the most efficient of the three, and (abelian) its
+    // simulated, exact and area-rule displacements agree.
+    assert_eq!(rows[2][0], "optimal (4 harmonics)");
+    assert!(num(2, 7) > num(0, 7).abs().max(num(1, 7).abs()), "{table}");
+    assert!(
+        (num(2, 3) - num(2, 5)).abs() < 1e-5 && (num(2, 3) - num(2, 4)).abs() < 1e-5,
+        "{table}"
     );
     let t5 = std::fs::read_to_string(dir.join("chapter8/table5.csv")).unwrap();
     assert_eq!(
@@ -1388,7 +1397,7 @@ fn optimize_finds_a_stationary_gait_and_refuses_bad_settings() {
     assert_eq!(doc["samples"][0].as_array().unwrap().len(), 2);
     for (args, want) in [
         (&["--direction", "theta"][..], "not a group coordinate"),
-        (&["--cost", "torque"][..], "equations of motion"),
+        (&["--cost", "effort"][..], "unknown cost `effort`"),
         (&["--shape", "phi"][..], "two shape coordinates or more"),
         (&["--box", "phi=1:0"][..], "LO must be below HI"),
     ] {
@@ -1398,4 +1407,193 @@ fn optimize_finds_a_stationary_gait_and_refuses_bad_settings() {
         assert_eq!(code, 2, "{args:?}: {err}");
         assert!(err.contains(want), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn optimize_prices_torque_and_power_and_writes_the_torques() {
+    let dir = scratch("optimize-torque");
+    let out = dir.to_str().unwrap();
+    // A free-floating snake at zero momentum keeps its centre of mass: it
+    // can only turn (the falling cat), so it is optimised for θ.
+    let snake = classic("floating_snake");
+    for cost in ["torque", "power"] {
+        let (code, text, err) = routh(&[
+            "optimize",
+            &snake,
+            "--harmonics",
+            "1",
+            "--cost",
+            cost,
+            "--samples",
+            "9",
+            "--direction",
+            "theta",
+            "--circle",
+            "0.5,0.5,0.4",
+            "--format",
+            "json",
+            "--out",
+            out,
+        ]);
+        assert_eq!(code, 0, "{cost}: {err}");
+        let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(doc["cost_kind"], cost);
+        // |τ·ṙ| is not differentiable where the power changes sign: BFGS
+        // stops there with the gradient it reports.
+        if cost == "torque" {
+            assert!(
+                doc["gradient_norm"].as_f64().unwrap() < 1e-6,
+                "{cost}: {text}"
+            );
+        }
+        let eff = doc["efficiency"].as_f64().unwrap();
+        assert!(
+            eff > 2.0 * doc["start_efficiency"].as_f64().unwrap().abs(),
+            "{cost}: {text}"
+        );
+        // The efficiency is the rotation over the cost.
+        let d = doc["displacement"][2].as_f64().unwrap();
+        assert!(
+            (d / doc["cost"].as_f64().unwrap() - eff).abs() < 1e-12,
+            "{text}"
+        );
+        let table = std::fs::read_to_string(dir.join("floating_snake_optimal_gait.csv")).unwrap();
+        let mut lines = table.lines();
+        assert_eq!(lines.next(), Some("t,a_1,a_2,tau_a_1,tau_a_2"));
+        assert_eq!(lines.count(), 9);
+    }
+    // Drag: the Stokes connection's torques (τ = M ṙ).
+    let (code, text, err) = routh(&[
+        "optimize",
+        &classic("purcell_swimmer"),
+        "--harmonics",
+        "1",
+        "--cost",
+        "torque",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("(∫ τᵀτ dt)^(1/2) at unit period, τ = M ṙ"),
+        "{text}"
+    );
+    // No torques along a kinematic connection, nor for a potential.
+    let (code, _, err) = routh(&[
+        "optimize",
+        &classic("kinematic_snake"),
+        "--harmonics",
+        "1",
+        "--cost",
+        "power",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not the nonholonomic connection"), "{err}");
+    std::fs::copy(&snake, dir.join("floating_snake.model")).unwrap();
+    let sprung = dir.join("sprung_snake.model");
+    std::fs::write(
+        &sprung,
+        "model sprung_snake extends floating_snake\nlagrangian += -1/2*a_1^2\n",
+    )
+    .unwrap();
+    let (code, _, err) = routh(&[
+        "optimize",
+        sprung.to_str().unwrap(),
+        "--harmonics",
+        "1",
+        "--cost",
+        "torque",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("has a shape potential"), "{err}");
+    let (code, _, err) = routh(&["optimize", sprung.to_str().unwrap(), "--harmonics", "1"]);
+    assert_eq!(code, 0, "the metric cost ignores no force: {err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn connection_draws_vector_fields_with_gaits_and_metric_ellipses() {
+    let dir = scratch("connection");
+    let out = dir.to_str().unwrap();
+    let purcell = classic("purcell_swimmer");
+    let doc = json_of(
+        &schema("connection"),
+        &[
+            "connection",
+            &purcell,
+            "--grid",
+            "7",
+            "--gait",
+            "0,0,0.8",
+            "--metric",
+            "--format",
+            "json",
+            "--out",
+            out,
+        ],
+    );
+    assert_eq!(doc["connection"], "stokes");
+    assert_eq!(doc["components"].as_array().unwrap().len(), 3);
+    let stem = dir.join("purcell_swimmer_connection");
+    let table = std::fs::read_to_string(stem.with_extension("csv")).unwrap();
+    let mut lines = table.lines();
+    assert_eq!(
+        lines.next(),
+        Some("a_1,a_2,-A_x_a_1,-A_x_a_2,-A_y_a_1,-A_y_a_2,-A_theta_a_1,-A_theta_a_2")
+    );
+    assert_eq!(lines.count(), 49);
+    // Purcell's swimmer is symmetric under renumbering its links from the
+    // head, (a_1, a_2) → (−a_2, −a_1), which turns the middle link's frame
+    // by π (ξ_x → −ξ_x, and ṙ → (−ȧ_2, −ȧ_1)): the x arrows at such points
+    // are each other's swapped.
+    let (_, rows) = csv(&table);
+    let find = |x: f64, y: f64| {
+        rows.iter()
+            .find(|r| (r[0] - x).abs() < 1e-12 && (r[1] - y).abs() < 1e-12)
+            .unwrap()
+    };
+    let (p, q) = (find(rows[8][0], rows[8][1]), find(-rows[8][1], -rows[8][0]));
+    assert!(
+        (p[2] - q[3]).abs() < 1e-9 && (p[3] - q[2]).abs() < 1e-9,
+        "{p:?} {q:?}"
+    );
+    assert!(p[2].abs() > 1e-3, "{p:?}");
+    for ext in ["png", "svg"] {
+        assert!(std::fs::metadata(stem.with_extension(ext)).unwrap().len() > 1000);
+    }
+    // The ellipses are drawn: the figure has more paths with them.
+    let with = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+    let (code, _, err) = routh(&["curvature", &purcell, "--grid", "9", "--out", out]);
+    assert_eq!(code, 0, "{err}");
+    let plain = std::fs::read_to_string(dir.join("purcell_swimmer_curvature.svg")).unwrap();
+    let (code, _, err) = routh(&[
+        "curvature",
+        &purcell,
+        "--grid",
+        "9",
+        "--metric",
+        "--out",
+        out,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let metric = std::fs::read_to_string(dir.join("purcell_swimmer_curvature.svg")).unwrap();
+    let paths = |s: &str| s.matches("<polyline").count() + s.matches("<path").count();
+    assert!(
+        paths(&metric) >= paths(&plain) + 3 * 81,
+        "{} {}",
+        paths(&metric),
+        paths(&plain)
+    );
+    assert!(paths(&with) > 3 * 81);
+    // Errors name the setting.
+    for (args, want) in [
+        (vec!["--shape", "a_1,b"], "`b` is not a shape coordinate"),
+        (vec!["--connection", "mechanical"], "has no"),
+        (vec!["--grid", "1"], "grid of 1 points"),
+    ] {
+        let mut a = vec!["connection", purcell.as_str(), "--out", out];
+        a.extend(args.iter().copied());
+        let (code, _, err) = routh(&a);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -153,6 +153,9 @@ pub struct Interpreted {
     shape_dim: usize,
     tapes: Tapes,
     jacobian_entries: Vec<(usize, usize)>,
+    /// Whether the reduced Lagrangian has a potential that varies with the
+    /// shape.
+    shape_potential: bool,
     /// Identifies the current parameter values (see [`Scratch`]).
     stamp: u64,
 }
@@ -192,7 +195,14 @@ impl Interpreted {
             constraints: model.constraints.len(),
         };
         let curved = red.curvature.keys().copied().collect();
+        let shape_potential = red.potential.is_some_and(|v| {
+            red.cas
+                .free_symbols(v)
+                .iter()
+                .any(|s| s.primes == 0 && model.shape_coords.iter().any(|c| **c == *s.name))
+        });
         Ok(Interpreted {
+            shape_potential,
             params: model.params.iter().map(|p| p.default).collect(),
             info,
             group_dim: red.group.dim(),
@@ -201,6 +211,13 @@ impl Interpreted {
             jacobian_entries: programs.jacobian_entries.clone(),
             stamp: stamp(),
         })
+    }
+
+    /// Whether the reduced Lagrangian has a potential `V(r)` that varies
+    /// with the shape (springs, gravity on a tilted shape): the shape metric
+    /// alone does not give the torques that drive such a shape.
+    pub fn has_shape_potential(&self) -> bool {
+        self.shape_potential
     }
 
     /// Sets a parameter.

@@ -14,6 +14,7 @@ use crate::plot::{
 };
 use routh_analysis::curvature::{self, GridOptions};
 use routh_analysis::gait::{self, Gait, GaitOptions};
+use routh_analysis::optimize::{self, Fourier, OptimizeOptions, Problem};
 use routh_analysis::simulate::{Simulation, Trajectory};
 use routh_compiler::interpret::Interpreted;
 use routh_runtime::Reduced;
@@ -203,6 +204,11 @@ fn lapse_panels(
             .labels("x [m]", "y [m]")
         })
         .collect()
+}
+
+/// `x` rounded to three decimals, without a sign on zero.
+fn tidy(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0 + 0.0
 }
 
 fn sci(x: f64) -> String {
@@ -590,6 +596,19 @@ fn chapter6(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
             })
             .collect()
     };
+    // The optimal gait beside the thesis's two: greatest net x per unit
+    // path length in the kinetic shape metric, four harmonics per joint,
+    // from a circle of radius 1 about the peak (the mean held there).
+    let start = Fourier::of_gait(&Gait::circle((0, 1), centre.clone(), 1.0, 1.0), &[0, 1], 4);
+    let best = optimize::optimize(&sw, start, OptimizeOptions::default(), |_| {})
+        .map_err(|e| format!("error: {e}"))?;
+    let best_loop: Vec<(f64, f64)> = best
+        .gait
+        .samples(192)
+        .into_iter()
+        .map(|(_, r)| (r[0], r[1]))
+        .collect();
+    w.tick("chapter 6: optimal gait");
     let n = grid.ri.len();
     let values: Vec<Vec<f64>> = (0..n)
         .map(|a| (0..grid.rj.len()).map(|b| grid.at(a, b)[0]).collect())
@@ -606,6 +625,11 @@ fn chapter6(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
             Curve::new(format!("small gait, radius {small_r:.3}"), circle(&small))
                 .closed()
                 .arrow(),
+        )
+        .curve(
+            Curve::new("optimal gait (routh optimize, 4 harmonics)", best_loop)
+                .closed()
+                .arrow(),
         );
     let fig = Figure::new(
         Panel::new(heat)
@@ -619,7 +643,7 @@ fn chapter6(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
         "The three-link swimmer in an ideal fluid (`three_link_swimmer`: three ellipses of semi-axes (L, L/5), added masses, group ℝ along x; parameters a = b = c = 1, ρ_f = ρ_s = 1). Its mechanical connection matches thesis Eqs. 277–279 at these parameters. The group is abelian, so `DA = dA` and the net displacement of a zero-momentum gait is exactly the area rule `−∬ DA`. The curvature peaks at the straight shape ({:.3}, {:.3}) with DA = {:.4}.",
         peak.at.0, peak.at.1, peak.value
     ))];
-    blocks.push(w.figure(dir, "fig25_curvature", &fig, format!("Thesis Figs. 24–25: DA over (φ, β) ∈ [−π, π]² with contours, and the two gaits: circles about the peak of radius {big_r} (traced at ½ Hz) and {small_r:.3} (at 3 Hz), which cover the same length of shape space per unit time."))?);
+    blocks.push(w.figure(dir, "fig25_curvature", &fig, format!("Thesis Figs. 24–25: DA over (φ, β) ∈ [−π, π]² with contours, and the two gaits: circles about the peak of radius {big_r} (traced at ½ Hz) and {small_r:.3} (at 3 Hz), which cover the same length of shape space per unit time; and the optimal gait of `routh optimize` (not in the thesis), of greatest net x per unit length in the kinetic shape metric."))?);
     let csv_text = grid.csv();
     w.write(&dir.join("curvature.csv"), &csv_text)?;
     w.tick("chapter 6: curvature");
@@ -638,6 +662,22 @@ fn chapter6(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
         x[x.len() - 1] - x[0]
     };
     let (nb, ns) = (net(&tb), net(&ts));
+    // The optimal gait retimed to the large gait's period (2 s).
+    let mut optimal = best.gait.to_gait();
+    optimal.omega = big.omega;
+    let eo = gait::evaluate(&sw, &optimal, &opts).map_err(|e| format!("error: {e}"))?;
+    let no = net(&swim(&sw, &optimal, 1.0, 201)?);
+    // Every gait's efficiency in the optimum's terms.
+    let mut problem =
+        Problem::new(&sw, OptimizeOptions::default()).map_err(|e| format!("error: {e}"))?;
+    let efficiency = |problem: &mut Problem<'_, Interpreted>, g: &Gait| -> Result<f64, String> {
+        let f = Fourier::of_gait(g, &[0, 1], 1);
+        Ok(problem.evaluate_gait(&f)?.efficiency)
+    };
+    let (fb, fs) = (
+        efficiency(&mut problem, &big)?,
+        efficiency(&mut problem, &small)?,
+    );
     w.tick("chapter 6: gaits");
     let a = param(&sw, "a");
     let b = param(&sw, "b");
@@ -691,6 +731,10 @@ fn chapter6(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
         -ns / nb,
         ns / 6.0
     )));
+    blocks.push(Block::Text(format!(
+        "The optimal gait (`routh optimize models/three_link_swimmer.model --harmonics 4 --circle {:.3},{:.3},1`: Fourier series of four harmonics in φ and β about the peak, BFGS with the displacement's exact gradient from the curvature along the loop) moves {:+.4} per cycle for a kinetic-metric path length of {:.4}: {:.5} per unit length, against {fb:.5} for the large gait and {fs:.5} for the small one. Its gradient is {:.1e} after {} iterations. It is a smaller loop than the large gait, hugging the positive core of the curvature where the large gait also sweeps the negative ring.",
+        tidy(centre[0]), tidy(centre[1]), best.displacement[0], best.cost, best.efficiency, best.gradient_norm(), best.iterations
+    )));
     let rows = vec![
         vec![
             "large".into(),
@@ -700,6 +744,7 @@ fn chapter6(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
             format!("{:+.6}", eb.area_rule[0]),
             format!("{nb:+.6}"),
             "+0.1437".into(),
+            format!("{fb:.5}"),
         ],
         vec![
             "small".into(),
@@ -709,13 +754,24 @@ fn chapter6(models: &Path, dir: &Path, w: &mut Writer<'_>) -> Result<Section, St
             format!("{:+.6}", es.area_rule[0]),
             format!("{ns:+.6}"),
             "−0.398".into(),
+            format!("{fs:.5}"),
+        ],
+        vec![
+            "optimal (4 harmonics)".into(),
+            "—".into(),
+            "0.5".into(),
+            format!("{:+.6}", eo.body_displacement[0]),
+            format!("{:+.6}", eo.area_rule[0]),
+            format!("{no:+.6}"),
+            "—".into(),
+            format!("{:.5}", best.efficiency),
         ],
     ];
     blocks.push(w.table(
         dir,
         "gaits",
-        "The two gaits: net x per cycle by exact horizontal integration and by the area rule, net x over 2 s by simulating the reduced dynamics, and the thesis's printed values (over 2 s).".into(),
-        vec!["gait".into(), "radius [rad]".into(), "frequency [Hz]".into(), "per cycle, exact".into(), "per cycle, area rule".into(), "over 2 s, simulated".into(), "thesis, over 2 s".into()],
+        "The two gaits and the optimal one: net x per cycle by exact horizontal integration and by the area rule, net x over 2 s by simulating the reduced dynamics, the thesis's printed values (over 2 s), and net x per cycle over the path length in the kinetic shape metric (the optimum's efficiency).".into(),
+        vec!["gait".into(), "radius [rad]".into(), "frequency [Hz]".into(), "per cycle, exact".into(), "per cycle, area rule".into(), "over 2 s, simulated".into(), "thesis, over 2 s".into(), "x per metric length".into()],
         rows,
     )?);
     w.tick("chapter 6: figures");
