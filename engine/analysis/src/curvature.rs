@@ -483,21 +483,21 @@ fn fixed(v: f64) -> String {
 
 /// The plane a grid covers: the connection, the shape point whose
 /// coordinates `i` and `j` vary, and their grid values.
-struct Plane {
-    which: Connection,
-    algebra: Algebra,
+pub(crate) struct Plane {
+    pub(crate) which: Connection,
+    pub(crate) algebra: Algebra,
     /// Every shape coordinate's name.
-    names: Vec<String>,
-    base: Vec<f64>,
-    pair: (usize, usize),
-    bounds: ((f64, f64), (f64, f64)),
-    ri: Vec<f64>,
-    rj: Vec<f64>,
+    pub(crate) names: Vec<String>,
+    pub(crate) base: Vec<f64>,
+    pub(crate) pair: (usize, usize),
+    pub(crate) bounds: ((f64, f64), (f64, f64)),
+    pub(crate) ri: Vec<f64>,
+    pub(crate) rj: Vec<f64>,
 }
 
 impl Plane {
     /// The plane `opts` asks for, its options checked.
-    fn of<R: Reduced>(model: &R, opts: &GridOptions) -> Result<Plane, CurvatureError> {
+    pub(crate) fn of<R: Reduced>(model: &R, opts: &GridOptions) -> Result<Plane, CurvatureError> {
         let info = model.info();
         let algebra = Algebra::of(&info)?;
         let m = shape_dim(&info);
@@ -572,7 +572,7 @@ impl Plane {
     }
 
     /// The whole shape point at grid values `(x, y)`.
-    fn at(&self, x: f64, y: f64) -> Vec<f64> {
+    pub(crate) fn at(&self, x: f64, y: f64) -> Vec<f64> {
         let mut r = self.base.clone();
         r[self.pair.0] = x;
         r[self.pair.1] = y;

@@ -686,8 +686,23 @@ impl Ops {
         }
     }
 
+    /// `g h`.
+    pub(crate) fn compose(self, g: &[f64], h: &[f64]) -> Vec<f64> {
+        match self {
+            Ops::Se2 => {
+                let (s, c) = g[2].sin_cos();
+                vec![
+                    g[0] + c * h[0] - s * h[1],
+                    g[1] + s * h[0] + c * h[1],
+                    g[2] + h[2],
+                ]
+            }
+            Ops::Abelian => g.iter().zip(h).map(|(a, b)| a + b).collect(),
+        }
+    }
+
     /// The exponential, in coordinates.
-    fn exp(self, xi: &[f64]) -> Vec<f64> {
+    pub(crate) fn exp(self, xi: &[f64]) -> Vec<f64> {
         match self {
             Ops::Se2 => {
                 let (s, c) = Ops::v(xi[2]);

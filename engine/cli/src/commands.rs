@@ -356,6 +356,133 @@ pub fn connection_field(
     Ok((field, files))
 }
 
+/// What `routh coordinates` computes and writes: the frame, the BVI on
+/// each circle (by radius), and the files.
+pub type CoordinatesOutput = (
+    routh_analysis::coordinates::OptimalFrame,
+    Vec<(f64, routh_analysis::coordinates::BviComparison)>,
+    Vec<PathBuf>,
+);
+
+/// `routh coordinates`: the minimum-perturbation frame over the request's
+/// box, the BVI compared on circles of `radii` (default a quarter, a half
+/// and three quarters of the box's smaller half-width) about its centre,
+/// the frame's figure (β as a heat map with the reference point's offset
+/// `b` as arrows, or each abelian offset as a heat map, and the height
+/// functions `−dA'` in the new frame) as `stem.png` and `stem.svg`, and
+/// the frame as `stem.csv`.
+pub fn coordinates(
+    model: &Path,
+    params: &[String],
+    req: &CurvatureRequest,
+    radii: &[f64],
+    stem: &Path,
+) -> Result<CoordinatesOutput, Failure> {
+    use routh_analysis::coordinates;
+    let sys = load(model, params)?;
+    let opts = grid_options(&sys.info(), req).map_err(Failure::Usage)?;
+    if let Some(r) = radii.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+        return Err(Failure::Usage(format!(
+            "error: --radius {r}: a radius is a positive number"
+        )));
+    }
+    let frame = coordinates::optimal_frame(&sys, &opts).map_err(curvature_failure)?;
+    let half = |v: &[f64]| 0.5 * (v[v.len() - 1] - v[0]);
+    let reach = half(&frame.ri).min(half(&frame.rj));
+    let radii: Vec<f64> = match radii.is_empty() {
+        true => vec![0.25 * reach, 0.5 * reach, 0.75 * reach],
+        false => radii.to_vec(),
+    };
+    if let Some(r) = radii.iter().find(|&&r| r >= reach) {
+        return Err(Failure::Usage(format!(
+            "error: --radius {r}: the circle leaves the box (its half-width is {reach})"
+        )));
+    }
+    let cmp = coordinates::compare_bvi(&sys, &frame, &radii)
+        .map_err(|e| Failure::Runtime(format!("error: {e}")))?;
+    let (ni, nj) = (frame.ri.len(), frame.rj.len());
+    let field = |k: usize| -> Vec<Vec<f64>> {
+        (0..ni)
+            .map(|a| (0..nj).map(|b| frame.node(a, b)[k]).collect())
+            .collect()
+    };
+    let labels = |p: Panel| {
+        p.labels(
+            format!("{} [rad]", frame.names.0),
+            format!("{} [rad]", frame.names.1),
+        )
+    };
+    let mut panels: Vec<Panel> = if frame.se2 {
+        let heat = HeatMap::new(frame.ri.clone(), frame.rj.clone(), field(2))
+            .value_label("β [rad]")
+            .contours(Contours::Auto(10));
+        // Arrows on every other node, for legibility.
+        let (mut points, mut vectors) = (Vec::new(), Vec::new());
+        for a in (0..ni).step_by(2) {
+            for b in (0..nj).step_by(2) {
+                points.push((frame.ri[a], frame.rj[b]));
+                let h = frame.node(a, b);
+                vectors.push((h[0], h[1]));
+            }
+        }
+        vec![
+            labels(Panel::new(heat).title("rotation β of the body frame")),
+            labels(
+                Panel::new(Quiver::new(points, vectors).color_by_magnitude("|b|"))
+                    .title("new reference point b (in the model's body frame)"),
+            ),
+        ]
+    } else {
+        frame
+            .components
+            .iter()
+            .enumerate()
+            .map(|(k, c)| {
+                let heat = HeatMap::new(frame.ri.clone(), frame.rj.clone(), field(k))
+                    .value_label(format!("b_{c}"))
+                    .contours(Contours::Auto(10));
+                labels(Panel::new(heat).title(format!("offset b_{c}")))
+            })
+            .collect()
+    };
+    // The height functions −dA' in the new frame, whose integral over a
+    // loop is its BVI there.
+    let mut heights = Vec::with_capacity(ni * nj);
+    for a in 0..ni {
+        for b in 0..nj {
+            heights.push(
+                frame
+                    .height(&sys, a, b)
+                    .ok_or_else(|| Failure::Runtime("error: the curvature is missing".into()))?,
+            );
+        }
+    }
+    for (k, c) in frame.components.iter().enumerate() {
+        let values: Vec<Vec<f64>> = (0..ni)
+            .map(|a| (0..nj).map(|b| heights[a * nj + b][k]).collect())
+            .collect();
+        let heat = HeatMap::new(frame.ri.clone(), frame.rj.clone(), values)
+            .value_label(format!("−dA'_{c}"))
+            .contours(Contours::Auto(10));
+        panels.push(labels(
+            Panel::new(heat).title(format!("height function {c} in the optimal frame")),
+        ));
+    }
+    let columns = panels.len().min(3);
+    let fig = Figure::grid(columns, panels).title(format!(
+        "{}: minimum-perturbation coordinates of the {} connection",
+        frame.model,
+        frame.connection.name()
+    ));
+    let mut files = fig
+        .save(stem)
+        .map_err(|e| Failure::Runtime(format!("error: {e}")))?;
+    let csv = add_extension(stem, "csv");
+    write(&csv, &frame.csv())?;
+    files.push(csv);
+    Ok((frame, cmp, files))
+}
+
 /// `stem.EXT`, keeping every dot already in `stem` (unlike
 /// `Path::with_extension`).
 fn add_extension(stem: &Path, ext: &str) -> PathBuf {
@@ -390,7 +517,16 @@ pub struct GaitRequest {
     pub shape: Option<String>,
     /// The connection.
     pub connection: Option<String>,
+    /// Also in minimum-perturbation coordinates.
+    pub optimal: bool,
 }
+
+/// A gait's BVI in minimum-perturbation coordinates: the frame, over the
+/// box the gait needs, and the comparison.
+pub type OptimalBvi = (
+    routh_analysis::coordinates::OptimalFrame,
+    routh_analysis::coordinates::BviComparison,
+);
 
 /// The gait a request describes.
 pub fn gait_of(info: &routh_runtime::Info, req: &GaitRequest) -> Result<Gait, String> {
@@ -476,7 +612,7 @@ pub fn gait(
     req: &GaitRequest,
     csv: Option<&Path>,
     plot: Option<&Path>,
-) -> Result<(GaitReport, Vec<PathBuf>), Failure> {
+) -> Result<(GaitReport, Option<OptimalBvi>, Vec<PathBuf>), Failure> {
     let sys = load(model, params)?;
     let info = sys.info();
     let g = gait_of(&info, req).map_err(Failure::Usage)?;
@@ -494,6 +630,23 @@ pub fn gait(
         GaitError::BadInput(_) => Failure::Usage(format!("error: {e}")),
         GaitError::Solve(_) => Failure::Runtime(format!("error: {e}")),
     })?;
+    let optimal = match req.optimal {
+        false => None,
+        true => {
+            use routh_analysis::coordinates;
+            let frame = coordinates::frame_for_gait(&sys, &g, Some(rep.connection), 25).map_err(
+                |e| match e {
+                    CurvatureError::Shape(s) => {
+                        Failure::Usage(format!("error: --coordinates optimal: {s}"))
+                    }
+                    e => curvature_failure(e),
+                },
+            )?;
+            let cmp = coordinates::compare_gait(&sys, &frame, &g)
+                .map_err(|e| Failure::Runtime(format!("error: {e}")))?;
+            Some((frame, cmp))
+        }
+    };
     let mut files = Vec::new();
     if let Some(path) = csv {
         write(path, &rep.csv())?;
@@ -540,7 +693,35 @@ pub fn gait(
                 .map_err(|e| Failure::Runtime(format!("error: {e}")))?,
         );
     }
-    Ok((rep, files))
+    Ok((rep, optimal, files))
+}
+
+/// The text of a gait's BVI in minimum-perturbation coordinates.
+pub fn optimal_bvi_report((frame, c): &OptimalBvi) -> String {
+    let list = |v: &[f64]| {
+        frame
+            .components
+            .iter()
+            .zip(v)
+            .map(|(n, x)| format!("{n} = {x:.9}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    format!(
+        "minimum-perturbation frame over {} in [{:.4}, {:.4}], {} in [{:.4}, {:.4}] ({} x {}):\n  exact g(0)^-1 g(T) in it   {}\n  BVI exp(-loop A') in it    {}\n  BVI error {:.3e} (in the model's frame {:.3e})\n",
+        frame.names.0,
+        frame.ri[0],
+        frame.ri[frame.ri.len() - 1],
+        frame.names.1,
+        frame.rj[0],
+        frame.rj[frame.rj.len() - 1],
+        frame.ri.len(),
+        frame.rj.len(),
+        list(&c.exact_optimal),
+        list(&c.bvi_optimal),
+        c.error_optimal(),
+        c.error()
+    )
 }
 
 /// `routh new chain`'s settings.

@@ -237,9 +237,57 @@ pub fn connection(field: &ConnectionField, written: &[PathBuf]) -> Json {
     ])
 }
 
+/// `routh coordinates`: the box, how much the optimal frame shrinks each
+/// component of the connection, the BVI's errors on circles in either
+/// frame, and the files written (the frame itself is the CSV).
+pub fn coordinates(
+    frame: &routh_analysis::coordinates::OptimalFrame,
+    cmp: &[(f64, routh_analysis::coordinates::BviComparison)],
+    written: &[PathBuf],
+) -> Json {
+    let bvi = cmp
+        .iter()
+        .map(|(radius, c)| {
+            Json::Obj(vec![
+                key("radius", Json::Num(*radius)),
+                key("exact", Json::nums(c.exact.iter().copied())),
+                key("bvi", Json::nums(c.bvi.iter().copied())),
+                key("error", Json::Num(c.error())),
+                key("exact_optimal", Json::nums(c.exact_optimal.iter().copied())),
+                key("bvi_optimal", Json::nums(c.bvi_optimal.iter().copied())),
+                key("error_optimal", Json::Num(c.error_optimal())),
+            ])
+        })
+        .collect();
+    Json::document(vec![
+        key("model", Json::str(&frame.model)),
+        key("connection", Json::str(frame.connection.name())),
+        key(
+            "plane",
+            Json::Arr(vec![
+                axis(&frame.names.0, &frame.ri),
+                axis(&frame.names.1, &frame.rj),
+            ]),
+        ),
+        key("base", Json::nums(frame.base.iter().copied())),
+        key("components", Json::strs(frame.components.iter())),
+        key(
+            "mean_square_before",
+            Json::nums(frame.before.iter().copied()),
+        ),
+        key("mean_square_after", Json::nums(frame.after.iter().copied())),
+        key("bvi", Json::Arr(bvi)),
+        key("files", files(written)),
+    ])
+}
+
 /// `routh gait`: the gait, the exact displacement, the predictions, their
 /// differences, the integration's work and the files written.
-pub fn gait(rep: &GaitReport, written: &[PathBuf]) -> Json {
+pub fn gait(
+    rep: &GaitReport,
+    optimal: Option<&crate::commands::OptimalBvi>,
+    written: &[PathBuf],
+) -> Json {
     let names = &rep.shape_names;
     let g = &rep.gait;
     let path = match &g.path {
@@ -345,6 +393,24 @@ pub fn gait(rep: &GaitReport, written: &[PathBuf]) -> Json {
                 key("rejected", count(rep.stats.rejected)),
                 key("evaluations", count(rep.stats.rhs_evals)),
             ]),
+        ),
+        key(
+            "optimal_frame",
+            optimal.map_or(Json::Null, |(frame, c)| {
+                Json::Obj(vec![
+                    key(
+                        "plane",
+                        Json::Arr(vec![
+                            axis(&frame.names.0, &frame.ri),
+                            axis(&frame.names.1, &frame.rj),
+                        ]),
+                    ),
+                    key("exact", Json::nums(c.exact_optimal.iter().copied())),
+                    key("bvi", Json::nums(c.bvi_optimal.iter().copied())),
+                    key("error", Json::Num(c.error_optimal())),
+                    key("model_frame_error", Json::Num(c.error())),
+                ])
+            }),
         ),
         key("files", files(written)),
     ])

@@ -188,6 +188,36 @@ enum Command {
         #[arg(long, value_enum, default_value_t = DataFormat::Text)]
         format: DataFormat,
     },
+    /// Minimum-perturbation ("optimal") coordinates over a plane of shape
+    /// space (Hatton and Choset; sysplotter's coordinate optimisation): the
+    /// change of body frame, a rotation β(r) and a reference point b(r),
+    /// that makes the connection smallest, how much it shrinks it, and the
+    /// body-velocity integral's error on circles about the box's centre in
+    /// either frame.
+    Coordinates {
+        /// The model file, e.g. `models/classic/purcell_swimmer.model`.
+        model: PathBuf,
+        #[command(flatten)]
+        region: RegionArgs,
+        /// Grid points per side.
+        #[arg(long, default_value_t = 25)]
+        grid: usize,
+        /// Radii of the circles about the box's centre whose BVI errors are
+        /// compared (default a quarter, a half and three quarters of the
+        /// box's smaller half-width).
+        #[arg(long = "radius", value_name = "R", allow_hyphen_values = true)]
+        radii: Vec<f64>,
+        /// A parameter value, `NAME=VALUE` (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// The directory to write <model>_coordinates.png, .svg and .csv
+        /// into (default: the current directory).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Output format of the summary.
+        #[arg(long, value_enum, default_value_t = DataFormat::Text)]
+        format: DataFormat,
+    },
     /// Evaluate a periodic shape motion: its exact net displacement per
     /// cycle along the connection, the area rule and the second-order
     /// series (thesis Eq. 274), and their differences.
@@ -213,6 +243,12 @@ enum Command {
         /// The connection: mechanical, stokes or nonholonomic.
         #[arg(long)]
         connection: Option<String>,
+        /// `optimal`: also the displacement and the BVI in
+        /// minimum-perturbation coordinates over the box the gait needs
+        /// (its plane, padded by a quarter), with the BVI's error in both
+        /// frames; `model` (the default): the model's frame alone.
+        #[arg(long, value_enum, default_value_t = Coordinates::Model)]
+        coordinates: Coordinates,
         /// A parameter value, `NAME=VALUE` (repeatable).
         #[arg(long = "param", value_name = "NAME=VALUE")]
         params: Vec<String>,
@@ -343,10 +379,19 @@ enum Command {
     },
 }
 
-/// A plane of shape space with what is drawn over it: `routh curvature`'s
-/// and `routh connection`'s.
+/// The frame a gait is reported in.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum Coordinates {
+    /// The model's body frame.
+    Model,
+    /// Minimum-perturbation coordinates too.
+    Optimal,
+}
+
+/// A box of one plane of shape space, along a connection: what
+/// `routh curvature`, `connection` and `coordinates` sample.
 #[derive(clap::Args, Debug)]
-struct PlaneArgs {
+struct RegionArgs {
     /// The connection: mechanical, stokes or nonholonomic (default: the
     /// model's own, nonholonomic before mechanical before stokes).
     #[arg(long)]
@@ -365,6 +410,28 @@ struct PlaneArgs {
     /// Values of the other shape coordinates, `NAME=VALUE` (default 0).
     #[arg(long, value_name = "NAME=VALUE", allow_hyphen_values = true)]
     at: Vec<String>,
+}
+
+impl RegionArgs {
+    fn request(self, grid: usize) -> commands::CurvatureRequest {
+        commands::CurvatureRequest {
+            connection: self.connection,
+            shape: self.shape,
+            grid,
+            range: [self.range_i, self.range_j],
+            at: self.at,
+            gaits: Vec::new(),
+            metric: false,
+        }
+    }
+}
+
+/// A plane of shape space with what is drawn over it: `routh curvature`'s
+/// and `routh connection`'s.
+#[derive(clap::Args, Debug)]
+struct PlaneArgs {
+    #[command(flatten)]
+    region: RegionArgs,
     /// Gaits to overlay: `CX,CY,R` (circle) or `CX,CY,A,B[,ROT]`
     /// (ellipse) in the plane (repeatable).
     #[arg(long = "gait", value_name = "SHAPE", allow_hyphen_values = true)]
@@ -379,13 +446,9 @@ struct PlaneArgs {
 impl PlaneArgs {
     fn request(self, grid: usize) -> commands::CurvatureRequest {
         commands::CurvatureRequest {
-            connection: self.connection,
-            shape: self.shape,
-            grid,
-            range: [self.range_i, self.range_j],
-            at: self.at,
             gaits: self.gaits,
             metric: self.metric,
+            ..self.region.request(grid)
         }
     }
 }
@@ -799,6 +862,27 @@ fn run(cli: Cli) -> Result<String, Failure> {
                 DataFormat::Json => json::render(&json::curvature(&grid, &files)),
             }
         }
+        Command::Coordinates {
+            model,
+            region,
+            grid,
+            radii,
+            params,
+            out,
+            format,
+        } => {
+            let stem = out_file(out.as_deref(), &format!("{}_coordinates", stem(&model)))?;
+            let req = region.request(grid);
+            let (frame, cmp, files) = commands::coordinates(&model, &params, &req, &radii, &stem)?;
+            match format {
+                DataFormat::Text => Ok(format!(
+                    "{}\n{}",
+                    routh_analysis::coordinates::summary(&frame, &cmp).trim_end(),
+                    wrote(&files)
+                )),
+                DataFormat::Json => json::render(&json::coordinates(&frame, &cmp, &files)),
+            }
+        }
         Command::Connection {
             model,
             plane,
@@ -831,6 +915,7 @@ fn run(cli: Cli) -> Result<String, Failure> {
             clockwise,
             shape,
             connection,
+            coordinates,
             params,
             out,
             plot,
@@ -859,6 +944,7 @@ fn run(cli: Cli) -> Result<String, Failure> {
                 clockwise,
                 shape,
                 connection,
+                optimal: coordinates == Coordinates::Optimal,
             };
             let name = format!("{}_gait", stem(&model));
             let csv = out
@@ -866,18 +952,22 @@ fn run(cli: Cli) -> Result<String, Failure> {
                 .map(|dir| out_file(Some(dir), &format!("{name}.csv")))
                 .transpose()?;
             let figure = plot.then(|| out_file(out.as_deref(), &name)).transpose()?;
-            let (rep, files) =
+            let (rep, optimal, files) =
                 crate::commands::gait(&model, &params, &req, csv.as_deref(), figure.as_deref())?;
             match format {
                 DataFormat::Text => {
                     let mut s = rep.report().trim_end().to_string();
+                    if let Some(o) = &optimal {
+                        s.push('\n');
+                        s.push_str(commands::optimal_bvi_report(o).trim_end());
+                    }
                     if !files.is_empty() {
                         s.push('\n');
                         s.push_str(&wrote(&files));
                     }
                     Ok(s)
                 }
-                DataFormat::Json => json::render(&json::gait(&rep, &files)),
+                DataFormat::Json => json::render(&json::gait(&rep, optimal.as_ref(), &files)),
             }
         }
         Command::Optimize {
@@ -917,6 +1007,7 @@ fn run(cli: Cli) -> Result<String, Failure> {
                     clockwise: false,
                     shape: None,
                     connection,
+                    optimal: false,
                 },
                 shape,
                 direction,

@@ -1597,3 +1597,134 @@ fn connection_draws_vector_fields_with_gaits_and_metric_ellipses() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn coordinates_shrink_the_connection_and_the_bvi_error() {
+    let dir = scratch("coordinates");
+    let out = dir.to_str().unwrap();
+    // Purcell's swimmer framed on its tail link: a poor frame for the BVI.
+    let (code, _, err) = routh(&[
+        "new",
+        "chain",
+        "--links",
+        "3",
+        "--physics",
+        "rft",
+        "--base",
+        "link:1",
+        "--out",
+        out,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let tail = dir.join("chain3_rft.model");
+    let doc = json_of(
+        &schema("coordinates"),
+        &[
+            "coordinates",
+            tail.to_str().unwrap(),
+            "--grid",
+            "17",
+            "--range-i",
+            "-1:1",
+            "--range-j",
+            "-1:1",
+            "--radius",
+            "0.5",
+            "--format",
+            "json",
+            "--out",
+            out,
+        ],
+    );
+    assert_eq!(doc["components"], serde_json::json!(["x", "y", "theta"]));
+    let (before, after) = (&doc["mean_square_before"], &doc["mean_square_after"]);
+    for k in 0..3 {
+        assert!(
+            after[k].as_f64().unwrap() < before[k].as_f64().unwrap(),
+            "{doc}"
+        );
+    }
+    let c = &doc["bvi"][0];
+    assert!(
+        c["error_optimal"].as_f64().unwrap() < 0.01 * c["error"].as_f64().unwrap(),
+        "{doc}"
+    );
+    let stem = dir.join("chain3_rft_coordinates");
+    let table = std::fs::read_to_string(stem.with_extension("csv")).unwrap();
+    assert!(table.starts_with("a_1,a_2,b_x,b_y,beta\n"), "{table}");
+    assert_eq!(table.lines().count(), 1 + 17 * 17);
+    for ext in ["png", "svg"] {
+        assert!(std::fs::metadata(stem.with_extension(ext)).unwrap().len() > 1000);
+    }
+    // routh gait in either frame: the same BVI error cut on a gait off the
+    // box's centre, and the JSON's layout.
+    let doc = json_of(
+        &schema("gait"),
+        &[
+            "gait",
+            tail.to_str().unwrap(),
+            "--ellipse",
+            "0.2,-0.1,0.5,0.3,0.4",
+            "--coordinates",
+            "optimal",
+            "--format",
+            "json",
+        ],
+    );
+    let o = &doc["optimal_frame"];
+    assert!(
+        o["error"].as_f64().unwrap() < 0.02 * o["model_frame_error"].as_f64().unwrap(),
+        "{doc}"
+    );
+    let (code, text, err) = routh(&[
+        "gait",
+        tail.to_str().unwrap(),
+        "--circle",
+        "0,0,0.5",
+        "--coordinates",
+        "optimal",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("minimum-perturbation frame over a_1 in [-0.7500, 0.7500]"),
+        "{text}"
+    );
+    let plain = json_of(
+        &schema("gait"),
+        &[
+            "gait",
+            tail.to_str().unwrap(),
+            "--format",
+            "json",
+            "--circle",
+            "0,0,0.5",
+        ],
+    );
+    assert!(plain["optimal_frame"].is_null());
+    // Abelian: one offset per component; the text summary.
+    let (code, text, err) = routh(&[
+        "coordinates",
+        &model("three_link_swimmer"),
+        "--grid",
+        "9",
+        "--out",
+        out,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("x: ") && text.contains("optimal frame"),
+        "{text}"
+    );
+    for (args, want) in [
+        (vec!["--radius", "5"], "leaves the box"),
+        (vec!["--radius", "-1"], "a positive number"),
+        (vec!["--grid", "1"], "grid of 1 points"),
+    ] {
+        let mut a = vec!["coordinates", tail.to_str().unwrap(), "--out", out];
+        a.extend(args.iter().copied());
+        let (code, _, err) = routh(&a);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
