@@ -381,6 +381,19 @@ class Model:
         out = self._m.connection(np.ascontiguousarray(np.atleast_2d(ra.reshape(-1) if one else ra)), kind)
         return out[0] if one else out
 
+    def metric(self, r: Any, kind: Optional[str] = None) -> np.ndarray:
+        """The shape metric along a connection at shape ``r``: (shape,
+        shape) for one point, (k, shape, shape) for k points. It is the
+        dissipation metric ``[-A; I]^T (d^2 R) [-A; I]`` of a drag-dominated
+        model (``r'^T M r'`` is the power a horizontal shape motion costs)
+        and the kinetic one of an inertial model, as ``routh derive``
+        reports it; ``kind`` as in :meth:`connection`.
+        """
+        ra = np.asarray(r, dtype=float)
+        one = ra.ndim <= 1
+        out = self._m.metric(np.ascontiguousarray(np.atleast_2d(ra.reshape(-1) if one else ra)), kind)
+        return out[0] if one else out
+
     def curvature(self, r: Any, kind: Optional[str] = None, pair: Tuple[int, int] = (0, 1)) -> np.ndarray:
         """The curvature ``DA(∂_i, ∂_j)`` of a connection (the
         height-function integrand) at shape ``r``: (group,) for one point,

@@ -463,6 +463,39 @@ impl Model {
         })
     }
 
+    /// The shape metric along a connection at `k` shape points `r` (k,
+    /// shape): (k, shape, shape). `kind` as in `connection`.
+    #[pyo3(signature = (r, kind = None))]
+    fn metric<'py>(
+        &self,
+        py: Python<'py>,
+        r: PyReadonlyArray2<'py, f64>,
+        kind: Option<&str>,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let r = r.as_array();
+        check_width("r", r.ncols(), self.shape_dim(), &self.model.shape_coords)?;
+        self.with_sys(|sys| {
+            let which = which_connection(sys, kind)?;
+            let m = r.ncols();
+            let mut out = Array3::zeros((r.nrows(), m, m));
+            for (i, row) in r.rows().into_iter().enumerate() {
+                let point: Vec<f64> = row.iter().copied().collect();
+                let g = curvature::metric_at(sys, which, &point).ok_or_else(|| {
+                    error(
+                        Kind::Setting,
+                        format!("the model has no shape metric along its {which} connection"),
+                    )
+                })?;
+                for p in 0..m {
+                    for q in 0..m {
+                        out[(i, p, q)] = g[(p, q)];
+                    }
+                }
+            }
+            Ok(out.into_pyarray(py))
+        })
+    }
+
     /// The curvature `DA(∂_i, ∂_j)` of a connection at `k` shape points:
     /// (k, group).
     #[pyo3(signature = (r, i, j, kind = None))]

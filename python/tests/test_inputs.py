@@ -77,3 +77,22 @@ def test_names_and_values():
     assert m.connection(np.zeros((4, 1))).shape == (4, 3, 1)
     a = m.sympy("nonholonomic_connection")
     assert a.shape == (3, 1)
+
+
+def test_the_shape_metric_is_the_reports():
+    # Purcell's swimmer: the dissipation metric along the Stokes connection,
+    # from the interpreted tapes, is the number routh derive --at prints.
+    m = routh.load(ROOT / "models" / "classic" / "purcell_swimmer.model")
+    r = [0.3, -0.2]
+    doc = m.derive(at={"a_1": r[0], "a_2": r[1]})
+    want = np.array(doc["objects"]["metric"]["stokes"], dtype=float)
+    got = m.metric(r, kind="stokes")
+    assert got.shape == (2, 2)
+    # (The report prints ten significant digits.)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got, got.T)
+    assert np.all(np.linalg.eigvalsh(got) > 0)
+    # Batches: (k, shape, shape).
+    assert m.metric(np.zeros((3, 2))).shape == (3, 2, 2)
+    with pytest.raises(routh.SettingError, match="no mechanical connection"):
+        m.metric(r, kind="mechanical")

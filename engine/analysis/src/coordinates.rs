@@ -44,7 +44,10 @@ use std::fmt::Write as _;
 
 use nalgebra::{DMatrix, DVector};
 
-use super::curvature::{connection_at, curvature_at, Algebra, CurvatureError, GridOptions, Plane};
+use super::curvature::{
+    connection_at, curvature_at, sample_with, Algebra, CurvatureError, CurvatureGrid, GridOptions,
+    Plane,
+};
 use super::gait::{self, gauss_legendre, Gait, GaitOptions, Ops};
 use routh_runtime::reduced::{Connection, Reduced};
 
@@ -636,6 +639,35 @@ pub fn frame_for_gait<R: Reduced>(
     optimal_frame(model, &opts)
 }
 
+/// The height functions `−dA'` in minimum-perturbation coordinates over
+/// the grid `opts` asks for, as a [`CurvatureGrid`] (peaks included): the
+/// frame is computed over the same box on a `frame_grid × frame_grid`
+/// grid and evaluated between its nodes.
+pub fn height_grid<R: Reduced>(
+    model: &R,
+    opts: &GridOptions,
+    frame_grid: usize,
+) -> Result<CurvatureGrid, CurvatureError> {
+    let plane = Plane::of(model, opts)?;
+    let frame = optimal_frame(
+        model,
+        &GridOptions {
+            n: frame_grid,
+            connection: Some(plane.which),
+            range_i: Some(plane.bounds.0),
+            range_j: Some(plane.bounds.1),
+            ..opts.clone()
+        },
+    )?;
+    let fixed = GridOptions {
+        connection: Some(plane.which),
+        range_i: Some(plane.bounds.0),
+        range_j: Some(plane.bounds.1),
+        ..opts.clone()
+    };
+    sample_with(model, &fixed, true, &|r: &[f64]| frame.height_at(model, r))
+}
+
 /// A text summary: how much the frame shrinks the connection, and the
 /// BVI's errors on `comparisons`.
 pub fn summary(frame: &OptimalFrame, comparisons: &[(f64, BviComparison)]) -> String {
@@ -768,6 +800,15 @@ mod tests {
             );
         }
         assert!(summary(&ft, &tail_cmp).contains("optimal frame"));
+        // The curvature command's grid of heights, on the frame's own nodes.
+        let grid = height_grid(&tail, &opts, 25).unwrap();
+        assert!(grid.optimal && grid.summary().contains("-dA'_x"));
+        for (a, b) in [(3, 7), (12, 12), (20, 4)] {
+            let want = ft.height(&tail, a, b).unwrap();
+            for (k, w) in want.iter().enumerate() {
+                assert!((grid.at(a, b)[k] - w).abs() < 1e-12, "{a} {b} {k}");
+            }
+        }
         // Stokes: the BVI in the new frame is the integral of its height
         // functions over the disc (bilinear in the nodes' values, polar
         // Gauss–Legendre rule).

@@ -339,6 +339,11 @@ pub struct CurvatureGrid {
     /// The peaks of each component, in component order and, within one,
     /// by decreasing `|DA|` (the first of each is the global maximum).
     pub peaks: Vec<Peak>,
+    /// Whether the values are the height functions `−dA'` in
+    /// minimum-perturbation coordinates
+    /// ([`super::coordinates::height_grid`]) rather than `DA` in the
+    /// model's frame.
+    pub optimal: bool,
 }
 
 impl CurvatureGrid {
@@ -367,7 +372,7 @@ impl CurvatureGrid {
     pub fn csv(&self) -> String {
         let mut s = format!("{},{}", self.names.0, self.names.1);
         for c in &self.components {
-            write!(s, ",DA_{c}").unwrap();
+            write!(s, ",{}", self.label(c)).unwrap();
         }
         s.push('\n');
         for (a, x) in self.ri.iter().enumerate() {
@@ -407,14 +412,27 @@ impl CurvatureGrid {
         })
     }
 
+    /// The name of component `c`'s values: `DA_c`, or `-dA'_c` in the
+    /// optimal frame.
+    pub fn label(&self, c: &str) -> String {
+        match self.optimal {
+            false => format!("DA_{c}"),
+            true => format!("-dA'_{c}"),
+        }
+    }
+
     /// A text summary: the box, missing values, and each component's
     /// range and peaks (for gait design: encircle the peaks).
     pub fn summary(&self) -> String {
         let (ni, nj) = (self.ri.len(), self.rj.len());
         let mut s = String::new();
+        let what = match self.optimal {
+            false => "curvature DA",
+            true => "height functions -dA' in minimum-perturbation coordinates,",
+        };
         writeln!(
             s,
-            "curvature DA(d{}, d{}) of the {} connection of {}",
+            "{what}(d{}, d{}) of the {} connection of {}",
             self.names.0,
             self.names.1,
             self.connection.name(),
@@ -441,10 +459,10 @@ impl CurvatureGrid {
         }
         for (k, c) in self.components.iter().enumerate() {
             let Some((lo, hi)) = self.extent(k) else {
-                writeln!(s, "  DA_{c}: no values").unwrap();
+                writeln!(s, "  {}: no values", self.label(c)).unwrap();
                 continue;
             };
-            writeln!(s, "  DA_{c}: from {lo:.6e} to {hi:.6e}").unwrap();
+            writeln!(s, "  {}: from {lo:.6e} to {hi:.6e}", self.label(c)).unwrap();
             let peaks: Vec<&Peak> = self.peaks.iter().filter(|p| p.component == k).collect();
             if peaks.is_empty() {
                 writeln!(s, "    zero everywhere").unwrap();
@@ -587,6 +605,22 @@ impl Plane {
 /// [`CurvatureGrid::values`], empty in the CSV) and skipped by the peaks;
 /// nothing panics on singular models.
 pub fn sample<R: Reduced>(model: &R, opts: &GridOptions) -> Result<CurvatureGrid, CurvatureError> {
+    let which = choose_connection(model, opts.connection)?;
+    let (i, j) = opts.pair;
+    sample_with(model, opts, false, &|r: &[f64]| {
+        curvature_at(model, which, r, i, j)
+    })
+}
+
+/// [`sample`] of another field of the plane: `field(r)` at the whole shape
+/// point `r`, one value per algebra component (`None` where it is
+/// missing); `optimal` as [`CurvatureGrid::optimal`].
+pub(crate) fn sample_with<R: Reduced>(
+    model: &R,
+    opts: &GridOptions,
+    optimal: bool,
+    field: &dyn Fn(&[f64]) -> Option<Vec<f64>>,
+) -> Result<CurvatureGrid, CurvatureError> {
     let info = model.info();
     let Plane {
         which,
@@ -603,7 +637,7 @@ pub fn sample<R: Reduced>(model: &R, opts: &GridOptions) -> Result<CurvatureGrid
         let mut r = base.clone();
         r[i] = x;
         r[j] = y;
-        match curvature_at(model, which, &r, i, j) {
+        match field(&r) {
             Some(v) if v.len() == d => v
                 .into_iter()
                 .map(|v| if v.is_finite() { v } else { f64::NAN })
@@ -611,7 +645,7 @@ pub fn sample<R: Reduced>(model: &R, opts: &GridOptions) -> Result<CurvatureGrid
             _ => vec![f64::NAN; d],
         }
     };
-    if curvature_at(model, which, &base, i, j).is_none() {
+    if field(&base).is_none() {
         return Err(CurvatureError::NoConnection {
             model: info.name,
             what: format!("curvature of its {} connection", which.name()),
@@ -635,6 +669,7 @@ pub fn sample<R: Reduced>(model: &R, opts: &GridOptions) -> Result<CurvatureGrid
         rj,
         values,
         peaks,
+        optimal,
     })
 }
 

@@ -144,6 +144,9 @@ pub struct CurvatureRequest {
     pub gaits: Vec<String>,
     /// Overlay the shape metric's ellipses.
     pub metric: bool,
+    /// `routh curvature`: the height functions in minimum-perturbation
+    /// coordinates instead of `DA`.
+    pub optimal: bool,
 }
 
 /// Metric ellipses per side of the grid they are drawn on.
@@ -239,7 +242,11 @@ pub fn curvature(
 ) -> Result<(CurvatureGrid, Vec<PathBuf>), Failure> {
     let sys = load(model, params)?;
     let opts = grid_options(&sys.info(), req).map_err(Failure::Usage)?;
-    let grid = curvature::sample(&sys, &opts).map_err(curvature_failure)?;
+    let grid = match req.optimal {
+        false => curvature::sample(&sys, &opts),
+        true => routh_analysis::coordinates::height_grid(&sys, &opts, 25),
+    }
+    .map_err(curvature_failure)?;
     let mut fixed = with_box(&opts, &grid.ri, &grid.rj);
     fixed.connection = Some(grid.connection);
     let curves = overlays(&sys, req, &fixed)?;
@@ -266,7 +273,7 @@ fn curvature_figure(grid: &CurvatureGrid, curves: &[Curve]) -> Figure {
                 .map(|a| (0..nj).map(|b| grid.at(a, b)[k]).collect())
                 .collect();
             let mut heat = HeatMap::new(grid.ri.clone(), grid.rj.clone(), values)
-                .value_label(format!("DA_{comp}"))
+                .value_label(grid.label(comp))
                 .contours(Contours::Auto(10));
             for c in curves {
                 heat = heat.curve(c.clone());
@@ -279,8 +286,12 @@ fn curvature_figure(grid: &CurvatureGrid, curves: &[Curve]) -> Figure {
         .collect();
     let columns = panels.len().min(3);
     Figure::grid(columns, panels).title(format!(
-        "{}: curvature of the {} connection",
+        "{}: {} of the {} connection",
         grid.model,
+        match grid.optimal {
+            false => "curvature",
+            true => "height functions in minimum-perturbation coordinates",
+        },
         grid.connection.name()
     ))
 }

@@ -176,6 +176,10 @@ pub fn curvature(grid: &CurvatureGrid, written: &[PathBuf]) -> Json {
         ),
         key("base", Json::nums(grid.base.iter().copied())),
         key("missing", count(grid.missing())),
+        key(
+            "coordinates",
+            Json::str(if grid.optimal { "optimal" } else { "model" }),
+        ),
         key("components", Json::Arr(components)),
         key("files", files(written)),
     ])

@@ -153,6 +153,12 @@ enum Command {
         /// Grid points per side.
         #[arg(long, default_value_t = 61)]
         grid: usize,
+        /// `optimal`: the height functions −dA' in minimum-perturbation
+        /// coordinates over the box (sysplotter's plots in optimal
+        /// coordinates; see `routh coordinates`) instead of the curvature
+        /// DA in the model's frame.
+        #[arg(long, value_enum, default_value_t = Coordinates::Model)]
+        coordinates: Coordinates,
         /// A parameter value, `NAME=VALUE` (repeatable).
         #[arg(long = "param", value_name = "NAME=VALUE")]
         params: Vec<String>,
@@ -379,7 +385,7 @@ enum Command {
     },
 }
 
-/// The frame a gait is reported in.
+/// The frame a gait or the curvature is reported in.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 enum Coordinates {
     /// The model's body frame.
@@ -422,6 +428,7 @@ impl RegionArgs {
             at: self.at,
             gaits: Vec::new(),
             metric: false,
+            optimal: false,
         }
     }
 }
@@ -850,12 +857,16 @@ fn run(cli: Cli) -> Result<String, Failure> {
             model,
             plane,
             grid,
+            coordinates,
             params,
             out,
             format,
         } => {
             let stem = out_file(out.as_deref(), &format!("{}_curvature", stem(&model)))?;
-            let req = plane.request(grid);
+            let req = commands::CurvatureRequest {
+                optimal: coordinates == Coordinates::Optimal,
+                ..plane.request(grid)
+            };
             let (grid, files) = crate::commands::curvature(&model, &params, &req, &stem)?;
             match format {
                 DataFormat::Text => Ok(format!("{}\n{}", grid.summary().trim_end(), wrote(&files))),

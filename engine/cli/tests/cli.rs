@@ -1701,6 +1701,37 @@ fn coordinates_shrink_the_connection_and_the_bvi_error() {
         ],
     );
     assert!(plain["optimal_frame"].is_null());
+    // routh curvature in the optimal frame: the height functions, which
+    // are not the model frame's curvature.
+    let curv = schema("curvature");
+    let args = |c: &'static str| {
+        vec![
+            "curvature",
+            tail.to_str().unwrap(),
+            "--grid",
+            "11",
+            "--range-i",
+            "-1:1",
+            "--range-j",
+            "-1:1",
+            "--coordinates",
+            c,
+            "--format",
+            "json",
+            "--out",
+            out,
+        ]
+    };
+    let heights = json_of(&curv, &args("optimal"));
+    assert_eq!(heights["coordinates"], "optimal");
+    let table = std::fs::read_to_string(dir.join("chain3_rft_curvature.csv")).unwrap();
+    assert!(
+        table.starts_with("a_1,a_2,-dA'_x,-dA'_y,-dA'_theta\n"),
+        "{table}"
+    );
+    let da = json_of(&curv, &args("model"));
+    assert_eq!(da["coordinates"], "model");
+    assert_ne!(heights["components"][0]["max"], da["components"][0]["max"]);
     // Abelian: one offset per component; the text summary.
     let (code, text, err) = routh(&[
         "coordinates",
