@@ -612,7 +612,7 @@ pub fn optimum(o: &routh_analysis::optimize::Optimum, samples: usize, written: &
     let (d, neg) = o.direction;
     let per = 2 * o.gait.harmonics + 1;
     let rows = o.gait.samples(samples);
-    Json::Obj(vec![
+    Json::document(vec![
         key("model", Json::str(&o.model)),
         key("connection", Json::str(o.connection.name())),
         key(
@@ -656,10 +656,7 @@ pub fn optimum(o: &routh_analysis::optimize::Optimum, samples: usize, written: &
                     .collect(),
             ),
         ),
-        key(
-            "files",
-            Json::strs(written.iter().map(|p| p.display().to_string())),
-        ),
+        key("files", files(written)),
     ])
 }
 

@@ -1369,18 +1369,20 @@ fn simulate_streams_its_trajectory() {
 #[test]
 fn optimize_finds_a_stationary_gait_and_refuses_bad_settings() {
     let path = model("three_link_swimmer");
-    let (code, out, err) = routh(&[
-        "optimize",
-        &path,
-        "--harmonics",
-        "1",
-        "--samples",
-        "5",
-        "--format",
-        "json",
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let doc = json_of(
+        &schema("optimize"),
+        &[
+            "optimize",
+            &path,
+            "--harmonics",
+            "1",
+            "--samples",
+            "5",
+            "--format",
+            "json",
+        ],
+    );
+    let out = doc.to_string();
     let eff = doc["efficiency"].as_f64().unwrap();
     assert!(
         eff > doc["start_efficiency"].as_f64().unwrap().abs(),
@@ -1416,27 +1418,30 @@ fn optimize_prices_torque_and_power_and_writes_the_torques() {
     // A free-floating snake at zero momentum keeps its centre of mass: it
     // can only turn (the falling cat), so it is optimised for θ.
     let snake = classic("floating_snake");
+    let optimize = schema("optimize");
     for cost in ["torque", "power"] {
-        let (code, text, err) = routh(&[
-            "optimize",
-            &snake,
-            "--harmonics",
-            "1",
-            "--cost",
-            cost,
-            "--samples",
-            "9",
-            "--direction",
-            "theta",
-            "--circle",
-            "0.5,0.5,0.4",
-            "--format",
-            "json",
-            "--out",
-            out,
-        ]);
-        assert_eq!(code, 0, "{cost}: {err}");
-        let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let doc = json_of(
+            &optimize,
+            &[
+                "optimize",
+                &snake,
+                "--harmonics",
+                "1",
+                "--cost",
+                cost,
+                "--samples",
+                "9",
+                "--direction",
+                "theta",
+                "--circle",
+                "0.5,0.5,0.4",
+                "--format",
+                "json",
+                "--out",
+                out,
+            ],
+        );
+        let text = doc.to_string();
         assert_eq!(doc["cost_kind"], cost);
         // |τ·ṙ| is not differentiable where the power changes sign: BFGS
         // stops there with the gradient it reports.
