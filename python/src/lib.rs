@@ -10,7 +10,7 @@
 use std::cell::RefCell;
 use std::path::PathBuf;
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
@@ -147,6 +147,51 @@ impl Model {
             Some(sys) => f(sys),
             None => Err(error(Kind::Routh, "the model could not be interpreted")),
         }
+    }
+
+    /// `at(model, connection, r)` at each of `k` shape points `r` (k,
+    /// shape), stacked (k, rows, cols); `what` names the object in the
+    /// error when the model lacks it.
+    fn matrices<'py>(
+        &self,
+        py: Python<'py>,
+        r: PyReadonlyArray2<'py, f64>,
+        kind: Option<&str>,
+        what: &str,
+        at: fn(&Interpreted, Connection, &[f64]) -> Option<DMatrix<f64>>,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let r = r.as_array();
+        check_width("r", r.ncols(), self.shape_dim(), &self.model.shape_coords)?;
+        let missing = |which: Connection| {
+            let object = match what {
+                "" => format!("{which} connection"),
+                w => format!("{w} {which} connection"),
+            };
+            error(Kind::Setting, format!("the model has no {object}"))
+        };
+        self.with_sys(|sys| {
+            let which = which_connection(sys, kind)?;
+            let mut out: Option<Array3<f64>> = None;
+            for (i, row) in r.rows().into_iter().enumerate() {
+                let point: Vec<f64> = row.iter().copied().collect();
+                let a = at(sys, which, &point).ok_or_else(|| missing(which))?;
+                let o = out.get_or_insert_with(|| Array3::zeros((r.nrows(), a.nrows(), a.ncols())));
+                for p in 0..a.nrows() {
+                    for q in 0..a.ncols() {
+                        o[(i, p, q)] = a[(p, q)];
+                    }
+                }
+            }
+            // No points: the shape the model would give.
+            let out = match out {
+                Some(o) => o,
+                None => {
+                    let a = at(sys, which, &vec![0.0; r.ncols()]).ok_or_else(|| missing(which))?;
+                    Array3::zeros((0, a.nrows(), a.ncols()))
+                }
+            };
+            Ok(out.into_pyarray(py))
+        })
     }
 
     fn shape_dim(&self) -> usize {
@@ -439,28 +484,7 @@ impl Model {
         r: PyReadonlyArray2<'py, f64>,
         kind: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let r = r.as_array();
-        check_width("r", r.ncols(), self.shape_dim(), &self.model.shape_coords)?;
-        self.with_sys(|sys| {
-            let which = which_connection(sys, kind)?;
-            let g = sys.info().group_dim;
-            let mut out = Array3::zeros((r.nrows(), g, r.ncols()));
-            for (i, row) in r.rows().into_iter().enumerate() {
-                let point: Vec<f64> = row.iter().copied().collect();
-                let a = curvature::connection_at(sys, which, &point).ok_or_else(|| {
-                    error(
-                        Kind::Setting,
-                        format!("the model has no {which} connection"),
-                    )
-                })?;
-                for p in 0..g {
-                    for q in 0..point.len() {
-                        out[(i, p, q)] = a[(p, q)];
-                    }
-                }
-            }
-            Ok(out.into_pyarray(py))
-        })
+        self.matrices(py, r, kind, "", curvature::connection_at::<Interpreted>)
     }
 
     /// The shape metric along a connection at `k` shape points `r` (k,
@@ -472,28 +496,13 @@ impl Model {
         r: PyReadonlyArray2<'py, f64>,
         kind: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let r = r.as_array();
-        check_width("r", r.ncols(), self.shape_dim(), &self.model.shape_coords)?;
-        self.with_sys(|sys| {
-            let which = which_connection(sys, kind)?;
-            let m = r.ncols();
-            let mut out = Array3::zeros((r.nrows(), m, m));
-            for (i, row) in r.rows().into_iter().enumerate() {
-                let point: Vec<f64> = row.iter().copied().collect();
-                let g = curvature::metric_at(sys, which, &point).ok_or_else(|| {
-                    error(
-                        Kind::Setting,
-                        format!("the model has no shape metric along its {which} connection"),
-                    )
-                })?;
-                for p in 0..m {
-                    for q in 0..m {
-                        out[(i, p, q)] = g[(p, q)];
-                    }
-                }
-            }
-            Ok(out.into_pyarray(py))
-        })
+        self.matrices(
+            py,
+            r,
+            kind,
+            "shape metric along its",
+            curvature::metric_at::<Interpreted>,
+        )
     }
 
     /// The curvature `DA(∂_i, ∂_j)` of a connection at `k` shape points:
