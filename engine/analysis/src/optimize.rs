@@ -537,20 +537,27 @@ impl<'a, R: Reduced> Problem<'a, R> {
             .model
             .shape_metric(self.which, &s)
             .ok_or("the shape metric is missing")?;
+        let gm = DMatrix::from_fn(m, m, |i, j| g[(i, j)]);
+        Ok((gm, self.metric_derivatives(r)?))
+    }
+
+    /// The metric's derivatives `∂M/∂r_k` at `r` alone (the torque's
+    /// Richardson differences evaluate them four times per coordinate and
+    /// node, without the metric itself).
+    fn metric_derivatives(&self, r: &[f64]) -> Result<Vec<DMatrix<f64>>, String> {
+        let m = r.len();
+        if self.opts.cost == Cost::Euclidean {
+            return Ok(vec![DMatrix::zeros(m, m); m]);
+        }
+        let mut s = R::Shape::zeros(m);
+        s.as_mut_slice().copy_from_slice(r);
         let d = self
             .model
             .shape_metric_derivatives(self.which, &s)
             .ok_or("the shape metric's derivatives are missing")?;
-        let gm = DMatrix::from_fn(m, m, |i, j| g[(i, j)]);
-        let dm = (0..m)
+        Ok((0..m)
             .map(|k| DMatrix::from_fn(m, m, |i, j| d[(i, k * m + j)]))
-            .collect();
-        Ok((gm, dm))
-    }
-
-    /// The metric and its derivatives at `r` (with the shape as a slice).
-    fn metric_derivatives(&self, r: &[f64]) -> Result<Vec<DMatrix<f64>>, String> {
-        Ok(self.metric(r)?.1)
+            .collect())
     }
 
     /// The joint torques `τ` at `(r, ṙ, r̈)` (see [`Cost`]), in the gait's
