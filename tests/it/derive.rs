@@ -333,11 +333,15 @@ fn torque_drives_agree_with_the_unreduced_shape_equation() {
 fn reduction_refuses_what_it_cannot_reduce_and_never_panics() {
     // (extra statements for the beanie or a whole model, what the error says
     // — empty when the model must reduce).
-    let cases: [(&str, &str); 14] = [
+    let cases: [(&str, &str); 16] = [
         ("lagrangian += theta'^3", "not quadratic in the velocities"),
         ("lagrangian += phi'*phi", "linear in the velocity"),
         ("lagrangian += -phi^2", ""),
         ("lagrangian += x*theta'^2", "not SE2-invariant"),
+        // A body the group does not carry (mirrored): its speed is
+        // invariant, its velocity along its axis is not.
+        ("body odd {\n  at = (y, x), angle = theta\n  mass = 1, inertia = 1\n}", ""),
+        ("body odd {\n  at = (y, x), angle = theta\n  mass = 1, added_mass = (1, 2, 0)\n}", "not SE2-invariant"),
         ("rayleigh = x'^2", "the Rayleigh function of model"),
         ("rayleigh = phi'^2", ""),
         ("rayleigh = (phi' + theta')^2", ""),
@@ -376,8 +380,14 @@ fn reduction_refuses_what_it_cannot_reduce_and_never_panics() {
                         .map(|(s, _)| &m.sources.get(s.file).text[s.start as usize..s.end as usize])
                         .collect();
                 let keyword = own.split_whitespace().next().unwrap();
+                // A body is blamed by its name.
+                let name = own.split_whitespace().nth(1);
                 assert!(
-                    keyword == "model" || blamed.iter().any(|b| b.starts_with(keyword)),
+                    keyword == "model"
+                        || blamed
+                            .iter()
+                            .any(|b| b.starts_with(keyword)
+                                || (keyword == "body" && name == Some(b))),
                     "case {i}: blames {blamed:?}"
                 );
             }

@@ -9,7 +9,7 @@ use routh_runtime::Connection;
 
 use super::group::Group;
 use super::implicit::{Form, Implicits};
-use crate::cas::{Cas, CasError, ExprId, Matrix, Symbol};
+use crate::cas::{Cas, CasError, ExprId, Matrix, Node, Symbol};
 use crate::model::{DriveMode, Model};
 
 /// Why a model cannot be reduced.
@@ -381,6 +381,22 @@ fn fresh(model: &Model, base: String) -> String {
     name
 }
 
+/// What [`Ctx::invariant_by_parts`] knows of a part, in increasing order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Part {
+    /// Free of the group coordinates and velocities.
+    Free,
+    /// Shown invariant.
+    Invariant,
+    /// Not shown invariant (it may be).
+    Unknown,
+}
+
+/// The largest part (in tree nodes) whose body form
+/// [`Ctx::invariant_by_parts`] normalises: a body's velocity in its own
+/// frame is a few hundred, a chain's Lagrangian many thousand.
+const INVARIANT_PART_SIZE: usize = 4000;
+
 struct Ctx<'m> {
     model: &'m Model,
     cas: Cas,
@@ -491,12 +507,29 @@ impl Ctx<'_> {
         what: &str,
         at: Vec<(crate::diag::Span, String)>,
     ) -> Result<(), ReduceError> {
-        let raw = self.body_velocities(e);
         let group_free = |cas: &Cas, group: &Group, x: ExprId| {
             !cas.free_symbols(x)
                 .iter()
                 .any(|s| group.coords.iter().any(|c| **c == *s.name))
         };
+        let mut memo = rustc_hash::FxHashMap::default();
+        if self.invariant_by_parts(e, &mut memo)?.0 != Part::Unknown {
+            // Invariant: its body form is its value at the identity, which
+            // is cheaper to normalise (no group coordinate to cancel).
+            let map = self.to_body.clone();
+            let s = self.cas.subst(e, &map);
+            match self.decompose(s)? {
+                Some(q) => {
+                    self.quad.insert(e, q);
+                }
+                None => {
+                    let b = self.simp(s)?;
+                    self.body.insert(e, b);
+                }
+            }
+            return Ok(());
+        }
+        let raw = self.body_velocities(e);
         if let Some(q) = self.decompose(raw)? {
             if q.parts().all(|x| group_free(&self.cas, &self.group, x)) {
                 self.quad.insert(e, q);
@@ -548,6 +581,59 @@ impl Ctx<'_> {
             at,
             Some("reduction needs a symmetric model: the group coordinates may enter only through the symmetry (e.g. body velocities); remove or rewrite the term"),
         )
+    }
+
+    /// Whether `e` is G-invariant by its structure, with a bound on its
+    /// size (a tree count, so shared parts count once per use): a sum,
+    /// product, power or function of invariant parts is invariant, a part
+    /// free of the group coordinates and velocities is, and so is one
+    /// whose body form ([`Ctx::body_velocities`]) normalises to an
+    /// expression free of the group coordinates — the test
+    /// [`Ctx::invariance`] otherwise applies to `e` whole. A sufficient
+    /// condition, exact where it holds: a Lagrangian of bodies each
+    /// carried by the group is invariant body by body (each one's velocity
+    /// in its own frame is), and those small parts normalise without the
+    /// whole Lagrangian's cancellations of the group angle.
+    fn invariant_by_parts(
+        &mut self,
+        e: ExprId,
+        memo: &mut rustc_hash::FxHashMap<ExprId, (Part, usize)>,
+    ) -> Result<(Part, usize), ReduceError> {
+        if let Some(&r) = memo.get(&e) {
+            return Ok(r);
+        }
+        let children = match self.cas.arena().node(e) {
+            Node::Num(_) | Node::Pi => Vec::new(),
+            Node::Sym(s) => {
+                let acted = self.group.coords.iter().any(|c| **c == *s.name);
+                let r = (if acted { Part::Unknown } else { Part::Free }, 1);
+                memo.insert(e, r);
+                return Ok(r);
+            }
+            Node::Add(xs) | Node::Mul(xs) => xs.to_vec(),
+            Node::Pow(b, k) => vec![*b, *k],
+            Node::Func(_, a) => vec![*a],
+        };
+        let (mut part, mut size) = (Part::Free, 1usize);
+        for c in children {
+            let (p, n) = self.invariant_by_parts(c, memo)?;
+            part = part.max(p);
+            size = size.saturating_add(n);
+        }
+        if part == Part::Unknown && size <= INVARIANT_PART_SIZE {
+            let raw = self.body_velocities(e);
+            let b = self.simp(raw)?;
+            let free = !self
+                .cas
+                .free_symbols(b)
+                .iter()
+                .any(|s| self.group.coords.iter().any(|c| **c == *s.name));
+            if free {
+                part = Part::Invariant;
+            }
+        }
+        memo.insert(e, (part, size));
+        Ok((part, size))
     }
 
     /// The Hessian `H` of the body form of `e` in the body and shape
