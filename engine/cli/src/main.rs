@@ -868,11 +868,23 @@ fn run(cli: Cli) -> Result<String, Failure> {
                     })?;
                 point.push((name.trim().to_string(), v));
             }
-            let c = compile_with(&model, Goal::Report, form).map_err(|e| match e {
+            // The reduction unpresented, then what the report adds: the
+            // point's numbers first, so that what prints as a number is
+            // never presented (`mechanics::reduce_with` in steps).
+            let c = compile_with(&model, Goal::Interpret, form).map_err(|e| match e {
                 CompileError::Model(d) => Failure::Model(d.to_string()),
                 e => Failure::Runtime(e.to_string()),
             })?;
             let (m, mut red) = (c.model, c.reduction);
+            let failure = |e: routh_compiler::mechanics::ReduceError| match m.diagnose(&e) {
+                Some(d) => Failure::Model(d.to_string()),
+                None => Failure::Runtime(e.to_string()),
+            };
+            // Text and LaTeX show a metric along an implicit connection by
+            // its definition, unless it is evaluated at a point.
+            let entries =
+                matches!(format, ReportFormat::Json | ReportFormat::Sympy) || !at.is_empty();
+            red.prepare_report(&m, entries).map_err(failure)?;
             let evaluated = match at.is_empty() {
                 true => None,
                 false => Some(
@@ -880,6 +892,7 @@ fn run(cli: Cli) -> Result<String, Failure> {
                         .map_err(|e| Failure::Usage(format!("error: --at: {e}")))?,
                 ),
             };
+            red.present().map_err(failure)?;
             // The point evaluated at, as a comment line of the format.
             let at_comment = |mark: &str, t: String| match &evaluated {
                 Some(values) => format!(

@@ -1335,6 +1335,68 @@ fn new_chain_writes_a_model_that_derives() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+#[test]
+fn derive_shows_a_large_implicit_metric_by_its_definition_and_its_entries_on_request() {
+    let dir = std::env::temp_dir().join(format!("routh-implicit-metric-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let args = [
+        "new",
+        "chain",
+        "--links",
+        "5",
+        "--physics",
+        "ellipse",
+        "--base",
+        "com",
+        "--out",
+        d,
+    ];
+    let (code, _, err) = routh(&args);
+    assert_eq!(code, 0, "{err}");
+    let p = dir.join("chain5_ellipse.model");
+    let p = p.to_str().unwrap();
+    // The text stands one line for the metric's entries.
+    let (code, text, err) = routh(&["derive", p]);
+    assert_eq!(code, 0, "{err}");
+    let section = text
+        .split("\n\n")
+        .find(|s| s.starts_with("reduced shape metric"))
+        .expect("a reduced shape metric");
+    assert!(
+        section.contains("implicit: a 4×4 matrix in the unknowns of A_mech"),
+        "{section}"
+    );
+    // The JSON writes them: expressions in A_mech's unknowns, symmetric.
+    let doc = json_of(&schema("derive"), &["derive", p, "--format", "json"]);
+    let m = &doc["objects"]["reduced_shape_metric"];
+    assert_eq!(m.as_array().map(Vec::len), Some(4), "{m}");
+    let e = m[1][2].as_str().expect("an expression");
+    assert!(e.contains("A_theta_a_"), "{e}");
+    assert_eq!(m[1][2], m[2][1]);
+    // At a point, every format shows their numbers, the same ones.
+    let at = ["--at", "a_1=0.3", "--at", "a_3=-0.4"];
+    let doc = json_of(
+        &schema("derive"),
+        &[&["derive", p, "--format", "json"][..], &at[..]].concat(),
+    );
+    let m13 = doc["objects"]["reduced_shape_metric"][0][2]
+        .as_f64()
+        .expect("a number");
+    let m00 = doc["objects"]["reduced_shape_metric"][0][0]
+        .as_f64()
+        .expect("a number");
+    assert!(m00 > 0.0, "a positive definite metric: {m00}");
+    let (code, text, err) = routh(&[&["derive", p][..], &at[..]].concat());
+    assert_eq!(code, 0, "{err}");
+    let section = text
+        .split("\n\n")
+        .find(|s| s.starts_with("reduced shape metric"))
+        .expect("a reduced shape metric");
+    assert!(!section.contains("implicit"), "{section}");
+    assert!(section.contains(&format!("{m13}")), "{m13} in\n{section}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 /// The trajectory streams as it is computed: to standard output or to
 /// `--out`, the same text; a run refused before its first row writes
 /// nothing; samples closer than floating point can tell apart are refused.

@@ -1,7 +1,7 @@
 //! Benchmark of `routh derive` on n-link chains in SE(2) (not a timed
 //! test): for each physics and n = 2…N, the model that `routh new chain`
-//! writes (unit links, frame on the middle link) is checked and reduced
-//! for its report (`routh derive`), lowered to every program of generated
+//! writes (unit links, frame on the middle link) is checked, reduced
+//! and printed as `routh derive`'s text report, lowered to every program of generated
 //! code (`routh codegen`, the derive), and loaded by the interpreter with
 //! its functions of the motion and over shape space (what `routh simulate`,
 //! `curvature` and `gait` start with; the shape metrics are lowered on
@@ -87,7 +87,16 @@ fn main() {
                     },
                 )
             };
-            let report = best(runs, || run(Goal::Report).is_ok());
+            // What `routh derive` does for its text report: the reduction
+            // unpresented, what the report adds, the presentation, the text.
+            let report = best(runs, || {
+                run(Goal::Interpret).ok().is_some_and(|c| {
+                    let (model, mut red) = (c.model, c.reduction);
+                    red.prepare_report(&model, false).is_ok()
+                        && red.present().is_ok()
+                        && !routh_compiler::mechanics::report::text(&model, &red).is_empty()
+                })
+            });
             let code = report.and_then(|_| best(runs, || run(Goal::Code).is_ok()));
             let interp = code.and_then(|_| {
                 best(runs, || {

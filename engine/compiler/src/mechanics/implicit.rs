@@ -134,6 +134,20 @@ impl Implicits {
         self.index.get(s).copied()
     }
 
+    /// The block whose unknowns are exactly `m`'s entries, in order (`m`
+    /// is that implicit object).
+    pub fn block_of(&self, cas: &Cas, m: &Matrix) -> Option<usize> {
+        let first = cas.arena().as_symbol(*m.entries().first()?)?;
+        let (b, _) = self.unknown(first)?;
+        let blk = &self.blocks[b];
+        let same = blk.unknowns.len() == m.entries().len()
+            && m.entries()
+                .iter()
+                .zip(&blk.unknowns)
+                .all(|(&e, u)| cas.arena().as_symbol(e) == Some(u));
+        same.then_some(b)
+    }
+
     /// The unknowns `e` uses, sorted.
     pub fn unknowns_in(&self, cas: &Cas, e: ExprId) -> Vec<Symbol> {
         if self.is_empty() {
@@ -379,6 +393,16 @@ pub enum Form {
 /// Above this many expression nodes in `M` and `R` together, `Form::Auto` keeps a
 /// connection implicit (see ARCHITECTURE.md for the measurements).
 pub const IMPLICIT_SIZE: usize = 60;
+
+/// Above this many expression nodes in what a shape metric along an
+/// implicit connection is built from (`m` and `B`, or the Hessian), a
+/// text or LaTeX report shows the metric by its definition, unless asked
+/// for its entries (JSON, SymPy, `--at`): its entries are expressions in
+/// the connection's unknowns as long as the objects they come from.
+/// Chains of up to four links are below it (41–477 nodes), those of ten
+/// links above (610–14 498); the ten-link centre-of-mass ellipse chain's
+/// metric printed 2.6 MB and took a third of its `derive`.
+pub const READABLE_METRIC_SIZE: usize = 500;
 
 impl Form {
     /// Whether `M⁻¹ R` should be implicit: never for a scalar `M`; with

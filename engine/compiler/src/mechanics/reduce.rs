@@ -339,6 +339,12 @@ impl Reduction {
             Connection::Nonholonomic => self.nonholonomic_connection.as_ref(),
         }
     }
+
+    /// The implicit object a connection is (its block in
+    /// [`Reduction::implicits`]), or `None` for a closed-form one.
+    pub fn implicit_connection(&self, which: Connection) -> Option<usize> {
+        self.implicits.block_of(&self.cas, self.connection(which)?)
+    }
 }
 
 /// A symbol's value at a sample point: a parameter's default, or
@@ -783,13 +789,7 @@ pub fn reduce(model: &Model) -> Result<Reduction, ReduceError> {
 /// [`reduce`] with connections in the given form.
 pub fn reduce_with(model: &Model, form: Form) -> Result<Reduction, ReduceError> {
     let mut red = reduce_unpresented_with(model, form)?;
-    red.complete_metrics()?;
-    if let Some(wg) = red.constraint_group_form.clone() {
-        // A search that outgrows its budget leaves the set unreported.
-        let f = red.constraint_basis.clone();
-        red.singularities =
-            super::singular::singularities(&mut red.cas, model, &wg, f.as_ref()).ok();
-    }
+    red.prepare_report(model, true)?;
     red.present()?;
     Ok(red)
 }
@@ -1565,8 +1565,31 @@ impl Reduction {
         out
     }
 
-    /// Computes [`Reduction::shown`].
-    fn present(&mut self) -> Result<(), ReduceError> {
+    /// Derives what a report shows beyond the reduction itself: the shape
+    /// metrics ([`Reduction::complete_metrics_with`]; those along an
+    /// implicit connection only with `implicit_metrics`) and the
+    /// constrained fiber's singular set. [`reduce_with`] is
+    /// [`reduce_unpresented_with`], this, then [`Reduction::present`];
+    /// `routh derive` evaluates at its `--at` point between the last two,
+    /// so what prints as a number is never presented.
+    pub fn prepare_report(
+        &mut self,
+        model: &Model,
+        implicit_metrics: bool,
+    ) -> Result<(), ReduceError> {
+        self.complete_metrics_with(implicit_metrics)?;
+        if let Some(wg) = self.constraint_group_form.clone() {
+            // A search that outgrows its budget leaves the set unreported.
+            let f = self.constraint_basis.clone();
+            self.singularities =
+                super::singular::singularities(&mut self.cas, model, &wg, f.as_ref()).ok();
+        }
+        Ok(())
+    }
+
+    /// Computes the compact form ([`Cas::present`]) of every expression a
+    /// report shows that is not shown yet (as a number, say).
+    pub fn present(&mut self) -> Result<(), ReduceError> {
         for e in self.expressions() {
             if !self.shown.contains_key(&e) {
                 // A form too large to rework is shown canonical.
@@ -1817,17 +1840,43 @@ impl Reduction {
     /// Computes the shape metrics ([`Reduction::metric`]) and an implicit
     /// connection's reduced shape metric, once.
     pub fn complete_metrics(&mut self) -> Result<(), ReduceError> {
+        self.complete_metrics_with(true)
+    }
+
+    /// [`Reduction::complete_metrics`], with the metrics along implicit
+    /// connections only if `implicit`: their entries are expressions in
+    /// the connection's unknowns, as long as a closed form would be, which
+    /// the text and LaTeX reports show by their definition instead.
+    pub fn complete_metrics_with(&mut self, implicit: bool) -> Result<(), ReduceError> {
         if !self.metrics_pending {
             return Ok(());
         }
         let mut cas = std::mem::take(&mut self.cas);
-        let metrics = self.metrics_in(&mut cas);
+        let metrics = self.metrics_where(&mut cas, implicit);
         self.cas = cas;
-        self.metric = metrics?;
+        for (which, m) in metrics? {
+            self.metric.insert(which, m);
+        }
         if self.reduced_shape_metric.is_none() {
             self.reduced_shape_metric = self.metric.get(&Connection::Mechanical).cloned();
         }
-        self.metrics_pending = false;
+        let missing = |which: Connection| match which {
+            Connection::Mechanical => {
+                self.mechanical_connection.is_some() && self.reduced_shape_metric.is_none()
+            }
+            _ => {
+                self.connection(which).is_some()
+                    && self.metric_hessian(which).is_some()
+                    && !self.metric.contains_key(&which)
+            }
+        };
+        self.metrics_pending = [
+            Connection::Mechanical,
+            Connection::Stokes,
+            Connection::Nonholonomic,
+        ]
+        .into_iter()
+        .any(missing);
         Ok(())
     }
 
@@ -1835,12 +1884,54 @@ impl Reduction {
     /// workspace or a copy of it): [`Reduction::metric`] once completed,
     /// else computed there.
     pub fn metrics_in(&self, cas: &mut Cas) -> Result<BTreeMap<Connection, Matrix>, ReduceError> {
+        self.metrics_where(cas, true)
+    }
+
+    /// The expression nodes of what the shape metric along `which` is
+    /// built from: `m` and `B` for the mechanical connection, the Hessian
+    /// for the others.
+    fn metric_inputs_size(&self, cas: &Cas, which: Connection) -> usize {
+        use super::implicit::size;
+        match which {
+            Connection::Mechanical => {
+                self.shape_metric.as_ref().map_or(0, |m| size(cas, m))
+                    + self.coupling.as_ref().map_or(0, |b| size(cas, b))
+            }
+            _ => self.metric_hessian(which).map_or(0, |(h, _)| size(cas, h)),
+        }
+    }
+
+    /// [`Reduction::metrics_in`], along implicit connections only if
+    /// `implicit` or built from small objects
+    /// ([`super::implicit::READABLE_METRIC_SIZE`]).
+    fn metrics_where(
+        &self,
+        cas: &mut Cas,
+        implicit: bool,
+    ) -> Result<BTreeMap<Connection, Matrix>, ReduceError> {
         if !self.metrics_pending {
             return Ok(self.metric.clone());
         }
+        // (`cas` may be this reduction's own workspace, taken out of it.)
+        let wanted_of = |which: Connection| {
+            implicit
+                || self
+                    .connection(which)
+                    .and_then(|a| self.implicits.block_of(cas, a))
+                    .is_none()
+                || self.metric_inputs_size(cas, which) <= super::implicit::READABLE_METRIC_SIZE
+        };
+        let wanted_list = [
+            Connection::Mechanical,
+            Connection::Stokes,
+            Connection::Nonholonomic,
+        ]
+        .map(|w| (w, wanted_of(w)));
+        let wanted = |which: Connection| wanted_list.iter().any(|&(w, b)| w == which && b);
         let mut out = BTreeMap::new();
         let rsm = match (&self.reduced_shape_metric, &self.mechanical_connection) {
             (Some(rsm), _) => Some(rsm.clone()),
+            (None, Some(_)) if !wanted(Connection::Mechanical) => None,
             (None, Some(a)) => {
                 // m − Bᵀ A, in A's unknowns: the upper triangle, mirrored
                 // (the matrix is symmetric once A solves I_loc A = B, so
@@ -1873,6 +1964,13 @@ impl Reduction {
             out.insert(Connection::Mechanical, rsm);
         }
         for which in [Connection::Stokes, Connection::Nonholonomic] {
+            if let Some(m) = self.metric.get(&which) {
+                out.insert(which, m.clone());
+                continue;
+            }
+            if !wanted(which) {
+                continue;
+            }
             if let (Some(a), Some((h, stationary))) =
                 (self.connection(which), self.metric_hessian(which))
             {

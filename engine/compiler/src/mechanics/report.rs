@@ -19,6 +19,35 @@ enum Value<'a> {
     Scalar(ExprId),
     Vector(&'a [ExprId]),
     Matrix(&'a Matrix),
+    /// A shape metric along a connection, its entries if derived.
+    Metric(Connection, Option<&'a Matrix>),
+}
+
+/// A shape metric's value, if the model has one: along an implicit
+/// connection it is there (by its definition) before its entries are.
+fn metric<'a>(red: &Reduction, which: Connection, m: Option<&'a Matrix>) -> Option<Value<'a>> {
+    let defined = match which {
+        Connection::Mechanical => red.shape_metric.is_some(),
+        _ => red.metric_hessian(which).is_some(),
+    };
+    let implicit = red.implicit_connection(which).is_some();
+    (m.is_some() || (defined && implicit)).then_some(Value::Metric(which, m))
+}
+
+/// The implicit connection block a metric is defined through, when its
+/// entries were not derived ([`Reduction::complete_metrics_with`]).
+fn implicit_metric(red: &Reduction, which: Connection, m: Option<&Matrix>) -> Option<usize> {
+    red.implicit_connection(which).filter(|_| m.is_none())
+}
+
+/// The line that stands for an implicit metric's entries.
+fn implicit_metric_text(red: &Reduction, b: usize) -> String {
+    let blk = &red.implicits.blocks[b];
+    format!(
+        "implicit: a {n}×{n} matrix in the unknowns of {}, as long as the objects it is built from; `--at` evaluates it, `--format json` writes its entries",
+        blk.name,
+        n = blk.cols()
+    )
 }
 
 fn objects<'a>(red: &'a Reduction) -> Vec<Object<'a>> {
@@ -61,7 +90,11 @@ fn objects<'a>(red: &'a Reduction) -> Vec<Object<'a>> {
         "reduced_shape_metric",
         "reduced shape metric m - Bᵀ I_loc⁻¹ B",
         "the inertia the shape feels once the group is eliminated",
-        red.reduced_shape_metric.as_ref().map(Value::Matrix),
+        metric(
+            red,
+            Connection::Mechanical,
+            red.reduced_shape_metric.as_ref(),
+        ),
     );
     push(
         "spatial_momentum",
@@ -91,7 +124,7 @@ fn objects<'a>(red: &'a Reduction) -> Vec<Object<'a>> {
         "stokes_metric",
         "dissipation metric along A_Stokes M = [-A; I]ᵀ ∂²R/∂(ξ, r')² [-A; I]",
         "r'ᵀ M r' is the power a shape motion dissipates in the viscous limit",
-        red.metric.get(&Connection::Stokes).map(Value::Matrix),
+        metric(red, Connection::Stokes, red.metric.get(&Connection::Stokes)),
     );
     push(
         "reynolds_tensor",
@@ -149,7 +182,11 @@ fn objects<'a>(red: &'a Reduction) -> Vec<Object<'a>> {
         } else {
             "½ r'ᵀ M r' is the kinetic energy of a horizontal shape motion"
         },
-        red.metric.get(&Connection::Nonholonomic).map(Value::Matrix),
+        metric(
+            red,
+            Connection::Nonholonomic,
+            red.metric.get(&Connection::Nonholonomic),
+        ),
     );
     push(
         "momentum_inverse",
@@ -162,16 +199,7 @@ fn objects<'a>(red: &'a Reduction) -> Vec<Object<'a>> {
 
 /// The implicit object whose unknowns are exactly `m`'s entries.
 fn implicit_block(red: &Reduction, m: &Matrix) -> Option<usize> {
-    let first = red.cas.arena().as_symbol(*m.entries().first()?)?;
-    let (b, _) = red.implicits.unknown(first)?;
-    let blk = &red.implicits.blocks[b];
-    let same = blk.unknowns.len() == m.entries().len()
-        && (0..m.rows()).all(|i| {
-            (0..m.cols()).all(|j| {
-                red.cas.arena().as_symbol(m.get(i, j)) == Some(&blk.unknowns[i * blk.cols() + j])
-            })
-        });
-    same.then_some(b)
+    red.implicits.block_of(&red.cas, m)
 }
 
 fn matrix_text(red: &Reduction, m: &Matrix, indent: &str) -> String {
@@ -389,6 +417,13 @@ pub fn text(model: &Model, red: &Reduction) -> String {
                 }
                 s.push_str(&matrix_text(red, m, "  "))
             }
+            Value::Metric(which, m) => match (implicit_metric(red, which, m), m) {
+                (Some(b), _) => {
+                    let _ = writeln!(s, "  {}", implicit_metric_text(red, b));
+                }
+                (None, Some(m)) => s.push_str(&matrix_text(red, m, "  ")),
+                (None, None) => {}
+            },
         }
         // After the last object of the constrained fiber.
         let last = match red.momentum_inverse {
@@ -1085,6 +1120,14 @@ pub fn latex(model: &Model, red: &Reduction) -> String {
                     .join(" \\\\ ")
             ),
             Value::Matrix(m) => latex_matrix(red, m),
+            Value::Metric(which, m) => match (implicit_metric(red, which, m), m) {
+                (Some(b), _) => {
+                    let _ = writeln!(s, "% {}\n% {}", o.title, implicit_metric_text(red, b));
+                    continue;
+                }
+                (None, Some(m)) => latex_matrix(red, m),
+                (None, None) => continue,
+            },
         };
         let _ = writeln!(s, "% {}\n\\[ {name} = {value} \\]", o.title);
     }
