@@ -880,8 +880,9 @@ fn run(cli: Cli) -> Result<String, Failure> {
                 Some(d) => Failure::Model(d.to_string()),
                 None => Failure::Runtime(e.to_string()),
             };
-            // Text and LaTeX show a metric along an implicit connection by
-            // its definition, unless it is evaluated at a point.
+            // Text and LaTeX show a metric along an implicit connection
+            // built from large objects by its definition, unless it is
+            // evaluated at a point (`Reduction::complete_metrics_with`).
             let entries =
                 matches!(format, ReportFormat::Json | ReportFormat::Sympy) || !at.is_empty();
             red.prepare_report(&m, entries).map_err(failure)?;

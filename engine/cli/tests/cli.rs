@@ -1355,13 +1355,17 @@ fn derive_shows_a_large_implicit_metric_by_its_definition_and_its_entries_on_req
     assert_eq!(code, 0, "{err}");
     let p = dir.join("chain5_ellipse.model");
     let p = p.to_str().unwrap();
+    // The report's section on the metric.
+    let metric = |args: &[&str]| {
+        let (code, text, err) = routh(args);
+        assert_eq!(code, 0, "{err}");
+        text.split("\n\n")
+            .find(|s| s.starts_with("reduced shape metric"))
+            .expect("a reduced shape metric")
+            .to_string()
+    };
     // The text stands one line for the metric's entries.
-    let (code, text, err) = routh(&["derive", p]);
-    assert_eq!(code, 0, "{err}");
-    let section = text
-        .split("\n\n")
-        .find(|s| s.starts_with("reduced shape metric"))
-        .expect("a reduced shape metric");
+    let section = metric(&["derive", p]);
     assert!(
         section.contains("implicit: a 4×4 matrix in the unknowns of A_mech"),
         "{section}"
@@ -1386,12 +1390,7 @@ fn derive_shows_a_large_implicit_metric_by_its_definition_and_its_entries_on_req
         .as_f64()
         .expect("a number");
     assert!(m00 > 0.0, "a positive definite metric: {m00}");
-    let (code, text, err) = routh(&[&["derive", p][..], &at[..]].concat());
-    assert_eq!(code, 0, "{err}");
-    let section = text
-        .split("\n\n")
-        .find(|s| s.starts_with("reduced shape metric"))
-        .expect("a reduced shape metric");
+    let section = metric(&[&["derive", p][..], &at[..]].concat());
     assert!(!section.contains("implicit"), "{section}");
     assert!(section.contains(&format!("{m13}")), "{m13} in\n{section}");
     let _ = std::fs::remove_dir_all(dir);

@@ -599,7 +599,8 @@ impl Ctx<'_> {
     /// condition, exact where it holds: a Lagrangian of bodies each
     /// carried by the group is invariant body by body (each one's velocity
     /// in its own frame is), and those small parts normalise without the
-    /// whole Lagrangian's cancellations of the group angle.
+    /// whole Lagrangian's cancellations of the group angle. Returns what is
+    /// known of `e` and its size.
     fn invariant_by_parts(
         &mut self,
         e: ExprId,
@@ -1844,9 +1845,10 @@ impl Reduction {
     }
 
     /// [`Reduction::complete_metrics`], with the metrics along implicit
-    /// connections only if `implicit`: their entries are expressions in
-    /// the connection's unknowns, as long as a closed form would be, which
-    /// the text and LaTeX reports show by their definition instead.
+    /// connections built from large objects only if `implicit`: their
+    /// entries are expressions in the connection's unknowns as long as
+    /// those objects ([`super::implicit::READABLE_METRIC_SIZE`]), which
+    /// the text and LaTeX reports then show by their definition.
     pub fn complete_metrics_with(&mut self, implicit: bool) -> Result<(), ReduceError> {
         if !self.metrics_pending {
             return Ok(());
@@ -1921,17 +1923,18 @@ impl Reduction {
                     .is_none()
                 || self.metric_inputs_size(cas, which) <= super::implicit::READABLE_METRIC_SIZE
         };
-        let wanted_list = [
+        let wanted: std::collections::BTreeSet<Connection> = [
             Connection::Mechanical,
             Connection::Stokes,
             Connection::Nonholonomic,
         ]
-        .map(|w| (w, wanted_of(w)));
-        let wanted = |which: Connection| wanted_list.iter().any(|&(w, b)| w == which && b);
+        .into_iter()
+        .filter(|&w| wanted_of(w))
+        .collect();
         let mut out = BTreeMap::new();
         let rsm = match (&self.reduced_shape_metric, &self.mechanical_connection) {
             (Some(rsm), _) => Some(rsm.clone()),
-            (None, Some(_)) if !wanted(Connection::Mechanical) => None,
+            (None, Some(_)) if !wanted.contains(&Connection::Mechanical) => None,
             (None, Some(a)) => {
                 // m − Bᵀ A, in A's unknowns: the upper triangle, mirrored
                 // (the matrix is symmetric once A solves I_loc A = B, so
@@ -1968,7 +1971,7 @@ impl Reduction {
                 out.insert(which, m.clone());
                 continue;
             }
-            if !wanted(which) {
+            if !wanted.contains(&which) {
                 continue;
             }
             if let (Some(a), Some((h, stationary))) =
