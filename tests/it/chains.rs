@@ -208,6 +208,54 @@ fn implicit_connections_agree_with_closed_forms() {
     }
 }
 
+/// The systems of implicit objects evaluated in the Hessians' written forms
+/// (`Reduction::written`: the model's structure, each body's velocity
+/// shared) give the values of their normal forms, which they replace in
+/// code generation and the interpreter.
+#[test]
+fn written_hessians_evaluate_as_their_normal_forms() {
+    for physics in PHYSICS {
+        for base in [Base::Link(2), Base::CentreOfMass] {
+            let c = chain(5, physics, base);
+            let written = compiled(&c, Goal::Interpret, Form::Auto);
+            assert!(
+                !written.reduction.written.is_empty(),
+                "{physics:?}, {base:?}: written forms"
+            );
+            let mut normal = written.clone();
+            normal.reduction.written.clear();
+            let a = Interpreted::from_compiled(&written).unwrap();
+            let b = Interpreted::from_compiled(&normal).unwrap();
+            let what = |s: &str| format!("{physics:?}, {base:?}: {s}");
+            let (nx, nu) = (a.info().state.len(), a.info().inputs.len());
+            for seed in 0..4 {
+                let r = point(4, seed);
+                close(
+                    &connection_of(&a, physics, &r),
+                    &connection_of(&b, physics, &r),
+                    1e-12,
+                    &what("connection"),
+                );
+                let da = a.curvature(which(physics), &r, 0, 2).unwrap();
+                let db = b.curvature(which(physics), &r, 0, 2).unwrap();
+                close(
+                    &DMatrix::from_column_slice(3, 1, da.as_slice()),
+                    &DMatrix::from_column_slice(3, 1, db.as_slice()),
+                    1e-11,
+                    &what("curvature"),
+                );
+                let (x, u) = (point(nx, seed + 11), point(nu, seed + 23));
+                close(
+                    &DMatrix::from_column_slice(nx, 1, a.rhs(0.3, &x, &u).as_slice()),
+                    &DMatrix::from_column_slice(nx, 1, b.rhs(0.3, &x, &u).as_slice()),
+                    1e-12,
+                    &what("rhs"),
+                );
+            }
+        }
+    }
+}
+
 /// The interpreter lowers its functions over shape space and its metrics
 /// on first use, each in a lowering of its own; they are those of the
 /// programs lowered together (generated code's), and the functions of the

@@ -122,6 +122,7 @@ impl Matrix {
         let n = xs.len();
         let grad: Vec<ExprId> = xs.iter().map(|x| cas.diff(e, x)).collect();
         let mut h = Matrix::zeros(cas, n, n);
+        let mut written = Matrix::zeros(cas, n, n);
         for i in 0..n {
             for j in i..n {
                 let d = cas.diff(grad[i], &xs[j]);
@@ -131,6 +132,8 @@ impl Matrix {
                 }
                 h.set(i, j, s);
                 h.set(j, i, s);
+                written.set(i, j, d);
+                written.set(j, i, d);
             }
         }
         let zero = cas.zero();
@@ -143,7 +146,12 @@ impl Matrix {
         }
         let e0 = cas.subst(e, &at_rest);
         let rest = cas.simplify(e0)?;
-        Ok(Some(QuadraticParts { h, linear, rest }))
+        Ok(Some(QuadraticParts {
+            h,
+            written,
+            linear,
+            rest,
+        }))
     }
 
     /// The number of rows.
@@ -646,6 +654,11 @@ fn pick_pivot(cas: &mut Cas, m: &RfMat, from: usize, c: usize) -> Option<usize> 
 pub struct QuadraticParts {
     /// The Hessian.
     pub h: Matrix,
+    /// The Hessian as differentiated, not normalised: the same functions,
+    /// with the structure of the expression as written (each body's
+    /// velocity, say) — shorter to evaluate than the expanded normal form
+    /// where that structure is shared.
+    pub written: Matrix,
     /// The gradient at `v = 0`.
     pub linear: Vec<ExprId>,
     /// The value at `v = 0`.

@@ -275,9 +275,15 @@ impl<'a> Lowering<'a> {
             .collect();
         for (b, cols) in self.implicits.needed_columns(&self.cas, &used) {
             let blk = &self.implicits.blocks[b];
-            let (cas, rewritten) = (&mut self.cas, &mut self.rewritten);
+            let (cas, rewritten, written) = (&mut self.cas, &mut self.rewritten, &self.red.written);
+            // The systems' entries as the model writes them where known
+            // (`Reduction::written`): the normal forms expand what the
+            // bodies share.
             let mut value = |p: &mut Program, e: ExprId| -> Result<program::V, LowerError> {
-                let e = rewrite(cas, rewritten, e);
+                let e = match written.get(&e) {
+                    Some(&w) => w,
+                    None => rewrite(cas, rewritten, e),
+                };
                 p.lower(cas, e)
             };
             let (n, k) = (blk.rows(), cols.len());

@@ -313,6 +313,13 @@ pub struct Reduction {
     /// The implicit objects whose unknowns the expressions above use
     /// (empty when every object is in closed form).
     pub implicits: Implicits,
+    /// Entries of the Lagrangian's and the Rayleigh function's Hessians
+    /// (`I_loc`, `B`, `m`, `V_hess`, `C`) as differentiated at the identity,
+    /// before normalisation, by their normal forms: the same functions,
+    /// sharing the model's structure (each body's velocity in its frame),
+    /// which code generation evaluates in implicit objects' systems. Filled
+    /// when invariance is shown by parts ([`Ctx::invariant_by_parts`]).
+    pub written: BTreeMap<ExprId, ExprId>,
 }
 
 impl Reduction {
@@ -421,6 +428,8 @@ struct Ctx<'m> {
     form: Form,
     /// The implicit objects defined so far.
     implicits: Implicits,
+    /// See [`Reduction::written`].
+    written: BTreeMap<ExprId, ExprId>,
     /// The Hessians over `(ξ, ṙ)` of the reduced Lagrangian and of the
     /// reduced Rayleigh function, once derived (for the shape metrics).
     hessians: [Option<Matrix>; 2],
@@ -526,6 +535,18 @@ impl Ctx<'_> {
             let s = self.cas.subst(e, &map);
             match self.decompose(s)? {
                 Some(q) => {
+                    // The written forms free of the velocities and the group
+                    // (no cancellation left for code to do).
+                    for (&c, &w) in q.h.entries().iter().zip(q.written.entries()) {
+                        let acted = |x: &Symbol| {
+                            x.primes != 0
+                                || self.xi.contains(x)
+                                || self.group.coords.iter().any(|g| **g == *x.name)
+                        };
+                        if !self.cas.free_symbols(w).iter().any(acted) {
+                            self.written.entry(c).or_insert(w);
+                        }
+                    }
                     self.quad.insert(e, q);
                 }
                 None => {
@@ -827,6 +848,7 @@ pub fn reduce_unpresented_with(model: &Model, form: Form) -> Result<Reduction, R
     red.group = cx.group;
     red.cas = cx.cas;
     red.implicits = cx.implicits;
+    red.written = cx.written;
     Ok(red)
 }
 
@@ -863,6 +885,7 @@ impl<'m> Ctx<'m> {
             quad: Default::default(),
             form: Form::Auto,
             implicits: Implicits::default(),
+            written: BTreeMap::new(),
             hessians: [None, None],
         })
     }
@@ -1032,6 +1055,7 @@ impl Reduction {
                 staged: Vec::new(),
             },
             implicits: Implicits::default(),
+            written: BTreeMap::new(),
         }
     }
 }
