@@ -275,12 +275,29 @@ impl<'a> Lowering<'a> {
             .collect();
         for (b, cols) in self.implicits.needed_columns(&self.cas, &used) {
             let blk = &self.implicits.blocks[b];
-            let (cas, rewritten, written) = (&mut self.cas, &mut self.rewritten, &self.red.written);
-            // The systems' entries as the model writes them where known
-            // (`Reduction::written`): the normal forms expand what the
-            // bodies share.
+            // The system's entries as the model writes them
+            // (`Reduction::written`) where their normal forms are more than
+            // twice as large: those expand what the bodies share (a
+            // ten-link centre-of-mass ellipse chain's right-hand side took
+            // 14 638 operations, 2 391 so), but where they are not much
+            // larger they evaluate faster (the ten-link inertial chain's
+            // right-hand side took 191 ns, against 450 ns written).
+            let entries: Vec<ExprId> = blk
+                .matrix
+                .entries()
+                .iter()
+                .copied()
+                .chain((0..blk.rows()).flat_map(|i| cols.iter().map(move |&c| blk.rhs.get(i, c))))
+                .collect();
+            let as_written: Vec<ExprId> = entries
+                .iter()
+                .map(|e| self.red.written.get(e).copied().unwrap_or(*e))
+                .collect();
+            let written =
+                2 * self.cas.arena().dag_size(&as_written) < self.cas.arena().dag_size(&entries);
+            let (cas, rewritten, forms) = (&mut self.cas, &mut self.rewritten, &self.red.written);
             let mut value = |p: &mut Program, e: ExprId| -> Result<program::V, LowerError> {
-                let e = match written.get(&e) {
+                let e = match forms.get(&e).filter(|_| written) {
                     Some(&w) => w,
                     None => rewrite(cas, rewritten, e),
                 };
