@@ -224,6 +224,26 @@ fn written_hessians_evaluate_as_their_normal_forms() {
             );
             let mut normal = written.clone();
             normal.reduction.written.clear();
+            // At five links the centre-of-mass frame's resistive-force and
+            // ellipse systems take the written forms (their normal forms
+            // are more than twice as large); the others keep theirs.
+            let rhs_ops = |c: &routh::compile::Compiled| {
+                let p = c.programs().expect("programs");
+                p.ops
+                    .iter()
+                    .find(|(f, _)| *f == "rhs")
+                    .expect("an rhs")
+                    .1
+                    .total()
+            };
+            let (w, n) = (rhs_ops(&written), rhs_ops(&normal));
+            match (physics, base) {
+                (Physics::Inertial, _) | (_, Base::Link(_)) => assert_eq!(w, n),
+                _ => assert!(
+                    2 * w < 3 * n,
+                    "{physics:?}, {base:?}: {w} against {n} operations"
+                ),
+            }
             let a = Interpreted::from_compiled(&written).unwrap();
             let b = Interpreted::from_compiled(&normal).unwrap();
             let what = |s: &str| format!("{physics:?}, {base:?}: {s}");
