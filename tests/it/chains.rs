@@ -127,6 +127,12 @@ fn close(a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64, what: &str) {
     assert!(d <= tol * scale, "{what}: differ by {d:e}\n{a}\n{b}");
 }
 
+/// [`close`] for two vectors of values.
+fn close_values(a: &[f64], b: &[f64], tol: f64, what: &str) {
+    let col = |v: &[f64]| DMatrix::from_column_slice(v.len(), 1, v);
+    close(&col(a), &col(b), tol, what);
+}
+
 fn connection_of(sys: &Interpreted, physics: Physics, r: &DVector<f64>) -> DMatrix<f64> {
     match physics {
         Physics::Rft => sys.stokes_connection(r),
@@ -181,22 +187,12 @@ fn implicit_connections_agree_with_closed_forms() {
                     let (i, j) = (0, 1);
                     let da = a.curvature(which(physics), &r, i, j).unwrap();
                     let db = b.curvature(which(physics), &r, i, j).unwrap();
-                    close(
-                        &DMatrix::from_column_slice(3, 1, da.as_slice()),
-                        &DMatrix::from_column_slice(3, 1, db.as_slice()),
-                        1e-9,
-                        &what("curvature"),
-                    );
+                    close_values(da.as_slice(), db.as_slice(), 1e-9, &what("curvature"));
                 }
                 let (x, u) = (point(nx, seed + 11), point(nu, seed + 23));
                 let fa = a.rhs(0.3, &x, &u);
                 let fb = b.rhs(0.3, &x, &u);
-                close(
-                    &DMatrix::from_column_slice(nx, 1, fa.as_slice()),
-                    &DMatrix::from_column_slice(nx, 1, fb.as_slice()),
-                    1e-10,
-                    &what("rhs"),
-                );
+                close_values(fa.as_slice(), fb.as_slice(), 1e-10, &what("rhs"));
                 close(
                     &a.jacobian(0.3, &x, &u),
                     &b.jacobian(0.3, &x, &u),
@@ -258,16 +254,11 @@ fn written_hessians_evaluate_as_their_normal_forms() {
                 );
                 let da = a.curvature(which(physics), &r, 0, 2).unwrap();
                 let db = b.curvature(which(physics), &r, 0, 2).unwrap();
-                close(
-                    &DMatrix::from_column_slice(3, 1, da.as_slice()),
-                    &DMatrix::from_column_slice(3, 1, db.as_slice()),
-                    1e-11,
-                    &what("curvature"),
-                );
+                close_values(da.as_slice(), db.as_slice(), 1e-11, &what("curvature"));
                 let (x, u) = (point(nx, seed + 11), point(nu, seed + 23));
-                close(
-                    &DMatrix::from_column_slice(nx, 1, a.rhs(0.3, &x, &u).as_slice()),
-                    &DMatrix::from_column_slice(nx, 1, b.rhs(0.3, &x, &u).as_slice()),
+                close_values(
+                    a.rhs(0.3, &x, &u).as_slice(),
+                    b.rhs(0.3, &x, &u).as_slice(),
                     1e-12,
                     &what("rhs"),
                 );
@@ -316,16 +307,11 @@ fn parts_lowered_on_first_use_agree_with_the_whole_lowering() {
                 whole.curvature(kind, &r, 0, 2).unwrap(),
                 lazy.curvature(kind, &r, 0, 2).unwrap(),
             );
-            close(
-                &DMatrix::from_column_slice(3, 1, da.as_slice()),
-                &DMatrix::from_column_slice(3, 1, db.as_slice()),
-                1e-12,
-                &what("curvature"),
-            );
+            close_values(da.as_slice(), db.as_slice(), 1e-12, &what("curvature"));
             let (x, u) = (point(nx, seed + 5), point(nu, seed + 7));
-            close(
-                &DMatrix::from_column_slice(nx, 1, whole.rhs(0.1, &x, &u).as_slice()),
-                &DMatrix::from_column_slice(nx, 1, lazy.rhs(0.1, &x, &u).as_slice()),
+            close_values(
+                whole.rhs(0.1, &x, &u).as_slice(),
+                lazy.rhs(0.1, &x, &u).as_slice(),
                 1e-12,
                 &what("rhs"),
             );
@@ -382,9 +368,9 @@ fn implicit_curvature_is_the_exterior_derivative_of_the_connection() {
                         .map(|g| d[i][(g, j)] - d[j][(g, i)] - br[g])
                         .collect();
                     let got = sys.curvature(which(physics), &r, i, j).unwrap();
-                    close(
-                        &DMatrix::from_column_slice(3, 1, got.as_slice()),
-                        &DMatrix::from_column_slice(3, 1, &want),
+                    close_values(
+                        got.as_slice(),
+                        &want,
                         1e-6,
                         &format!("{physics:?} DA({i}, {j})"),
                     );
