@@ -318,7 +318,8 @@ pub struct Reduction {
     /// before normalisation, by their normal forms: the same functions,
     /// sharing the model's structure (each body's velocity in its frame),
     /// which code generation evaluates in implicit objects' systems. Filled
-    /// when invariance is shown by parts ([`Ctx::invariant_by_parts`]).
+    /// when invariance is shown by parts (sums, products and functions of
+    /// invariant parts, each body's velocity in its frame).
     pub written: BTreeMap<ExprId, ExprId>,
 }
 
