@@ -133,6 +133,40 @@ fn close_values(a: &[f64], b: &[f64], tol: f64, what: &str) {
     close(&col(a), &col(b), tol, what);
 }
 
+/// Two interpreters of one chain agree at shape `r` and at the state
+/// `(t, x, u)`: the connection and the right-hand side within 1e-12, the
+/// curvature's `(0, 2)` block within `curvature_tol`.
+fn same_motion(
+    a: &Interpreted,
+    b: &Interpreted,
+    physics: Physics,
+    r: &DVector<f64>,
+    (t, x, u): (f64, &DVector<f64>, &DVector<f64>),
+    curvature_tol: f64,
+    what: &dyn Fn(&str) -> String,
+) {
+    close(
+        &connection_of(a, physics, r),
+        &connection_of(b, physics, r),
+        1e-12,
+        &what("connection"),
+    );
+    let da = a.curvature(which(physics), r, 0, 2).unwrap();
+    let db = b.curvature(which(physics), r, 0, 2).unwrap();
+    close_values(
+        da.as_slice(),
+        db.as_slice(),
+        curvature_tol,
+        &what("curvature"),
+    );
+    close_values(
+        a.rhs(t, x, u).as_slice(),
+        b.rhs(t, x, u).as_slice(),
+        1e-12,
+        &what("rhs"),
+    );
+}
+
 fn connection_of(sys: &Interpreted, physics: Physics, r: &DVector<f64>) -> DMatrix<f64> {
     match physics {
         Physics::Rft => sys.stokes_connection(r),
@@ -246,22 +280,8 @@ fn written_hessians_evaluate_as_their_normal_forms() {
             let (nx, nu) = (a.info().state.len(), a.info().inputs.len());
             for seed in 0..4 {
                 let r = point(4, seed);
-                close(
-                    &connection_of(&a, physics, &r),
-                    &connection_of(&b, physics, &r),
-                    1e-12,
-                    &what("connection"),
-                );
-                let da = a.curvature(which(physics), &r, 0, 2).unwrap();
-                let db = b.curvature(which(physics), &r, 0, 2).unwrap();
-                close_values(da.as_slice(), db.as_slice(), 1e-11, &what("curvature"));
                 let (x, u) = (point(nx, seed + 11), point(nu, seed + 23));
-                close_values(
-                    a.rhs(0.3, &x, &u).as_slice(),
-                    b.rhs(0.3, &x, &u).as_slice(),
-                    1e-12,
-                    &what("rhs"),
-                );
+                same_motion(&a, &b, physics, &r, (0.3, &x, &u), 1e-11, &what);
             }
         }
     }
@@ -297,24 +317,8 @@ fn parts_lowered_on_first_use_agree_with_the_whole_lowering() {
                 1e-12,
                 &what("metric derivatives"),
             );
-            close(
-                &connection_of(&whole, physics, &r),
-                &connection_of(&lazy, physics, &r),
-                1e-12,
-                &what("connection"),
-            );
-            let (da, db) = (
-                whole.curvature(kind, &r, 0, 2).unwrap(),
-                lazy.curvature(kind, &r, 0, 2).unwrap(),
-            );
-            close_values(da.as_slice(), db.as_slice(), 1e-12, &what("curvature"));
             let (x, u) = (point(nx, seed + 5), point(nu, seed + 7));
-            close_values(
-                whole.rhs(0.1, &x, &u).as_slice(),
-                lazy.rhs(0.1, &x, &u).as_slice(),
-                1e-12,
-                &what("rhs"),
-            );
+            same_motion(&whole, &lazy, physics, &r, (0.1, &x, &u), 1e-12, &what);
             // The Jacobian too, lowered on first use (or prepared).
             if seed == 1 {
                 assert!(lazy.prepare(routh::codegen::Part::Dynamics).is_ok());

@@ -19,8 +19,10 @@ enum Value<'a> {
     Scalar(ExprId),
     Vector(&'a [ExprId]),
     Matrix(&'a Matrix),
-    /// A shape metric along a connection, its entries if derived.
-    Metric(Connection, Option<&'a Matrix>),
+    /// A shape metric: its entries, or (not derived:
+    /// [`Reduction::complete_metrics_with`]) the implicit connection's
+    /// block it is defined through.
+    Metric(Result<&'a Matrix, usize>),
 }
 
 /// A shape metric's value, if the model has one: along an implicit
@@ -30,14 +32,13 @@ fn metric<'a>(red: &Reduction, which: Connection, m: Option<&'a Matrix>) -> Opti
         Connection::Mechanical => red.shape_metric.is_some(),
         _ => red.metric_hessian(which).is_some(),
     };
-    let implicit = red.implicit_connection(which).is_some();
-    (m.is_some() || (defined && implicit)).then_some(Value::Metric(which, m))
-}
-
-/// The implicit connection block a metric is defined through, when its
-/// entries were not derived ([`Reduction::complete_metrics_with`]).
-fn implicit_metric(red: &Reduction, which: Connection, m: Option<&Matrix>) -> Option<usize> {
-    red.implicit_connection(which).filter(|_| m.is_none())
+    match m {
+        Some(m) => Some(Value::Metric(Ok(m))),
+        None if defined => red
+            .implicit_connection(which)
+            .map(|b| Value::Metric(Err(b))),
+        None => None,
+    }
 }
 
 /// The line that stands for an implicit metric's entries.
@@ -195,11 +196,6 @@ fn objects<'a>(red: &'a Reduction) -> Vec<Object<'a>> {
         red.momentum_inverse.as_ref().map(Value::Matrix),
     );
     out
-}
-
-/// The implicit object whose unknowns are exactly `m`'s entries.
-fn implicit_block(red: &Reduction, m: &Matrix) -> Option<usize> {
-    red.implicits.block_of(&red.cas, m)
 }
 
 fn matrix_text(red: &Reduction, m: &Matrix, indent: &str) -> String {
@@ -406,7 +402,7 @@ pub fn text(model: &Model, red: &Reduction) -> String {
                 }
             }
             Value::Matrix(m) => {
-                if let Some(b) = implicit_block(red, m) {
+                if let Some(b) = red.implicits.block_of(&red.cas, m) {
                     let blk = &red.implicits.blocks[b];
                     let _ = writeln!(
                         s,
@@ -417,13 +413,10 @@ pub fn text(model: &Model, red: &Reduction) -> String {
                 }
                 s.push_str(&matrix_text(red, m, "  "))
             }
-            Value::Metric(which, m) => match (implicit_metric(red, which, m), m) {
-                (Some(b), _) => {
-                    let _ = writeln!(s, "  {}", implicit_metric_text(red, b));
-                }
-                (None, Some(m)) => s.push_str(&matrix_text(red, m, "  ")),
-                (None, None) => {}
-            },
+            Value::Metric(Ok(m)) => s.push_str(&matrix_text(red, m, "  ")),
+            Value::Metric(Err(b)) => {
+                let _ = writeln!(s, "  {}", implicit_metric_text(red, b));
+            }
         }
         // After the last object of the constrained fiber.
         let last = match red.momentum_inverse {
@@ -1120,14 +1113,11 @@ pub fn latex(model: &Model, red: &Reduction) -> String {
                     .join(" \\\\ ")
             ),
             Value::Matrix(m) => latex_matrix(red, m),
-            Value::Metric(which, m) => match (implicit_metric(red, which, m), m) {
-                (Some(b), _) => {
-                    let _ = writeln!(s, "% {}\n% {}", o.title, implicit_metric_text(red, b));
-                    continue;
-                }
-                (None, Some(m)) => latex_matrix(red, m),
-                (None, None) => continue,
-            },
+            Value::Metric(Ok(m)) => latex_matrix(red, m),
+            Value::Metric(Err(b)) => {
+                let _ = writeln!(s, "% {}\n% {}", o.title, implicit_metric_text(red, b));
+                continue;
+            }
         };
         let _ = writeln!(s, "% {}\n\\[ {name} = {value} \\]", o.title);
     }
